@@ -1,0 +1,1 @@
+"""Displacement interpolation library: numpy/scipy only, never imports bpy."""

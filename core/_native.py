@@ -1,0 +1,142 @@
+"""ctypes binding of the native transport solver (no Python C API, so any Python 3 works)."""
+import ctypes
+import threading
+
+import numpy as np
+
+_c_double_p = ctypes.POINTER(ctypes.c_double)
+_c_int32_p = ctypes.POINTER(ctypes.c_int32)
+
+METRIC_CODES = {"dense": 0, "euclidean": 1, "sphere": 2, "torus": 3}
+STATUS_NAMES = {0: "optimal", 1: "iteration_limit", 2: "time_limit", 3: "cancelled"}
+PHASE_NAMES = {0: "setup", 1: "shortlist", 2: "pivoting", 3: "full pricing", 4: "done"}
+
+
+class NativeUnavailable(ImportError):
+    """The compiled solver is not installed or cannot be loaded on this platform."""
+
+
+class _Request(ctypes.Structure):
+    _fields_ = [
+        ("n", ctypes.c_int32), ("m", ctypes.c_int32),
+        ("a", _c_double_p), ("b", _c_double_p),
+        ("metric", ctypes.c_int32), ("dim", ctypes.c_int32),
+        ("x", _c_double_p), ("y", _c_double_p),
+        ("cost", _c_double_p), ("periods", _c_double_p),
+        ("p", ctypes.c_double),
+        ("max_iterations", ctypes.c_int64), ("max_seconds", ctypes.c_double),
+        ("threads", ctypes.c_int32), ("shortlist", ctypes.c_int32),
+        ("tolerance", ctypes.c_double),
+    ]
+
+
+class _Result(ctypes.Structure):
+    _fields_ = [
+        ("source", _c_int32_p), ("target", _c_int32_p), ("mass", _c_double_p),
+        ("u", _c_double_p), ("v", _c_double_p),
+        ("nnz", ctypes.c_int64), ("cost", ctypes.c_double),
+        ("iterations", ctypes.c_int64), ("rounds", ctypes.c_int64),
+        ("error", ctypes.c_char_p), ("error_size", ctypes.c_int32),
+    ]
+
+
+_lib = None
+_lib_lock = threading.Lock()
+
+
+def library():
+    """Load the shared library once; raise NativeUnavailable with the reason otherwise."""
+    global _lib
+    with _lib_lock:
+        if _lib is not None:
+            return _lib
+        try:
+            import displacement_interpolation_native as pkg
+        except ImportError as exc:
+            raise NativeUnavailable(
+                "the native solver package 'displacement_interpolation_native' is not installed "
+                "(build it with 'make native')") from exc
+        path = pkg.library_path()
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError as exc:
+            raise NativeUnavailable(f"cannot load the native solver {path}: {exc}") from exc
+        lib.di_abi_version.restype = ctypes.c_int32
+        if lib.di_abi_version() != 1:
+            raise NativeUnavailable(f"native solver {path} has ABI {lib.di_abi_version()}, expected 1")
+        lib.di_control_new.restype = ctypes.c_void_p
+        for name in ("di_control_free", "di_control_cancel"):
+            getattr(lib, name).argtypes = [ctypes.c_void_p]
+            getattr(lib, name).restype = None
+        for name in ("di_control_iterations", "di_control_rounds", "di_control_violations"):
+            getattr(lib, name).argtypes = [ctypes.c_void_p]
+            getattr(lib, name).restype = ctypes.c_int64
+        lib.di_control_phase.argtypes = [ctypes.c_void_p]
+        lib.di_control_phase.restype = ctypes.c_int32
+        lib.di_solve.argtypes = [ctypes.POINTER(_Request), ctypes.POINTER(_Result), ctypes.c_void_p]
+        lib.di_solve.restype = ctypes.c_int32
+        _lib = lib
+        return lib
+
+
+def _ptr(arr, ctype):
+    return None if arr is None else arr.ctypes.data_as(ctypes.POINTER(ctype))
+
+
+class Control:
+    """Cancel flag and progress counters shared with a running native solve."""
+
+    def __init__(self):
+        self._lib = library()
+        self._handle = self._lib.di_control_new()
+        if not self._handle:
+            raise MemoryError("cannot allocate the native solver control block")
+
+    def cancel(self):
+        self._lib.di_control_cancel(self._handle)
+
+    def progress(self):
+        return {
+            "iterations": int(self._lib.di_control_iterations(self._handle)),
+            "rounds": int(self._lib.di_control_rounds(self._handle)),
+            "violations": int(self._lib.di_control_violations(self._handle)),
+            "phase": PHASE_NAMES.get(int(self._lib.di_control_phase(self._handle)), "unknown"),
+        }
+
+    def __del__(self):
+        handle, self._handle = getattr(self, "_handle", None), None
+        if handle:
+            self._lib.di_control_free(handle)
+
+
+def solve(a, b, metric, x, y, cost, periods, p, max_iterations, max_seconds, threads, shortlist,
+          tolerance, control):
+    """Run one native solve on validated, C-contiguous float64 arrays. Returns a dict."""
+    lib = library()
+    n, m = a.shape[0], b.shape[0]
+    cap = max(n + m - 1, 1)
+    source = np.empty(cap, np.int32)
+    target = np.empty(cap, np.int32)
+    mass = np.empty(cap, np.float64)
+    u = np.empty(n, np.float64)
+    v = np.empty(m, np.float64)
+    err = ctypes.create_string_buffer(512)
+    dim = 0 if x is None else (x.shape[1] if x.ndim == 2 else 1)
+    req = _Request(
+        n, m, _ptr(a, ctypes.c_double), _ptr(b, ctypes.c_double), METRIC_CODES[metric], dim,
+        _ptr(x, ctypes.c_double), _ptr(y, ctypes.c_double), _ptr(cost, ctypes.c_double),
+        _ptr(periods, ctypes.c_double), float(p), int(max_iterations), float(max_seconds),
+        int(threads), int(shortlist), float(tolerance))
+    res = _Result(_ptr(source, ctypes.c_int32), _ptr(target, ctypes.c_int32), _ptr(mass, ctypes.c_double),
+                  _ptr(u, ctypes.c_double), _ptr(v, ctypes.c_double), 0, 0.0, 0, 0,
+                  ctypes.cast(err, ctypes.c_char_p), len(err))
+    code = lib.di_solve(ctypes.byref(req), ctypes.byref(res), control._handle)
+    if code < 0:
+        return {"status": "error", "message": err.value.decode("utf-8", "replace")}
+    k = int(res.nnz)
+    return {
+        "status": STATUS_NAMES[code],
+        "source": source[:k].astype(np.intp), "target": target[:k].astype(np.intp), "mass": mass[:k].copy(),
+        "u": u, "v": v, "cost": float(res.cost),
+        "iterations": int(res.iterations), "rounds": int(res.rounds),
+    }

@@ -1,0 +1,236 @@
+"""Exact optimal transport and assignment with the bundled native network simplex.
+
+``solve`` returns the sparse optimal plan (at most n + m - 1 entries), its cost and dual
+potentials ``u, v`` with ``u[i] + v[j] <= c[i, j]`` for every pair and equality on the
+plan: a certificate of optimality anyone can check.
+"""
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _native
+from ._native import NativeUnavailable
+from .progress import OperationCancelled, report
+
+__all__ = ["solve", "assign", "TransportResult", "AssignmentResult", "TransportInputError",
+           "SolverCancelled", "SolverLimitReached", "NativeUnavailable", "cost_matrix"]
+
+METRICS = ("sqeuclidean", "euclidean", "sphere", "torus")
+
+
+class TransportInputError(ValueError):
+    """An argument of solve/assign is malformed; the message names it."""
+
+
+class SolverCancelled(OperationCancelled):
+    """The solve was cancelled through its cancel token."""
+
+
+class SolverLimitReached(RuntimeError):
+    """The solve stopped on an explicit iteration or time limit before reaching optimality."""
+
+
+@dataclass
+class TransportResult:
+    source: np.ndarray      # plan entry k moves mass[k] from source[k] ...
+    target: np.ndarray      # ... to target[k]
+    mass: np.ndarray
+    cost: float             # sum of mass * c(source, target)
+    u: np.ndarray           # dual potentials of the sources
+    v: np.ndarray           # dual potentials of the targets
+    status: str             # always "optimal" for a returned result
+    iterations: int         # simplex pivots
+    rounds: int = 0         # full pricing passes (the last one certified optimality)
+
+    def dense_plan(self, n, m):
+        plan = np.zeros((n, m))
+        np.add.at(plan, (self.source, self.target), self.mass)
+        return plan
+
+
+@dataclass
+class AssignmentResult:
+    perm: np.ndarray        # y[perm[i]] is the partner of x[i]
+    cost: float
+    u: np.ndarray
+    v: np.ndarray
+    iterations: int
+
+
+def _as_masses(w, name, count=None):
+    arr = np.ascontiguousarray(np.asarray(w, dtype=np.float64))
+    if arr.ndim != 1:
+        raise TransportInputError(f"{name} must be a 1-D array of masses, got shape {arr.shape}")
+    if count is not None and arr.shape[0] != count:
+        raise TransportInputError(f"{name} has {arr.shape[0]} masses but there are {count} points")
+    if arr.shape[0] == 0:
+        raise TransportInputError(f"{name} is empty")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        raise TransportInputError(f"{name} has {int(bad.sum())} non-finite value(s), first at index {int(np.argmax(bad))}")
+    if (arr < 0).any():
+        k = int(np.argmax(arr < 0))
+        raise TransportInputError(f"{name} has negative mass {arr[k]!r} at index {k}")
+    return arr
+
+
+def _as_points(pts, name):
+    arr = np.asarray(pts, dtype=np.float64)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise TransportInputError(f"{name} must be an (n, d) array of points, got shape {np.shape(pts)}")
+    if not np.isfinite(arr).all():
+        raise TransportInputError(f"{name} has non-finite coordinates")
+    return np.ascontiguousarray(arr)
+
+
+def _prepare(a, b, x, y, metric, p, periods, cost):
+    """Validate everything and return the native call's arguments."""
+    periods_arr = None
+    if cost is not None:
+        if x is not None or y is not None:
+            raise TransportInputError("give either a cost matrix or points x and y, not both")
+        c = np.ascontiguousarray(np.asarray(cost, dtype=np.float64))
+        if c.ndim != 2 or c.size == 0:
+            raise TransportInputError(f"cost must be a non-empty 2-D matrix, got shape {np.shape(cost)}")
+        if not np.isfinite(c).all():
+            raise TransportInputError("cost has non-finite entries")
+        a = _as_masses(a, "a", c.shape[0])
+        b = _as_masses(b, "b", c.shape[1])
+        return a, b, "dense", None, None, c, None, 1.0
+    if x is None or y is None:
+        raise TransportInputError("give points x and y (or a cost matrix)")
+    if metric not in METRICS:
+        raise TransportInputError(f"metric must be one of {METRICS}, got {metric!r}")
+    x = _as_points(x, "x")
+    y = _as_points(y, "y")
+    if x.shape[1] != y.shape[1]:
+        raise TransportInputError(f"x and y have different dimensions: {x.shape[1]} and {y.shape[1]}")
+    p = float(p)
+    if not np.isfinite(p) or p < 1:
+        raise TransportInputError(f"p must be >= 1, got {p!r}")
+    if metric == "sqeuclidean":
+        if p != 2:
+            raise TransportInputError("metric='sqeuclidean' is |x-y|^2; use metric='euclidean' with p for |x-y|^p")
+        metric = "euclidean"
+    if metric == "sphere":
+        if x.shape[1] < 2:
+            raise TransportInputError("sphere points must be unit vectors in R^d, d >= 2")
+        for name, pts in (("x", x), ("y", y)):
+            err = np.abs(np.linalg.norm(pts, axis=1) - 1.0)
+            if err.max() > 1e-6:
+                k = int(np.argmax(err))
+                raise TransportInputError(
+                    f"{name}[{k}] is not a unit vector (norm {np.linalg.norm(pts[k]):.9g}); normalise sphere points")
+    if metric == "torus":
+        if periods is None:
+            raise TransportInputError("metric='torus' needs periods (one per dimension)")
+        periods_arr = np.ascontiguousarray(np.broadcast_to(np.asarray(periods, np.float64), (x.shape[1],)))
+        if not (np.isfinite(periods_arr).all() and (periods_arr > 0).all()):
+            raise TransportInputError(f"torus periods must be finite and > 0, got {periods_arr.tolist()}")
+    elif periods is not None:
+        raise TransportInputError("periods only apply to metric='torus'")
+    a = _as_masses(a, "a", x.shape[0])
+    b = _as_masses(b, "b", y.shape[0])
+    return a, b, metric, x, y, None, periods_arr, p
+
+
+def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost=None,
+          max_iterations=None, max_seconds=None, mass_rtol=1e-9, threads=0, shortlist=0,
+          tolerance=0.0, progress=None, cancel=None):
+    """Exact optimal transport between masses ``a`` (at x) and ``b`` (at y).
+
+    Ground cost: ``metric='sqeuclidean'`` |x-y|^2; ``'euclidean'`` |x-y|^p; ``'sphere'``
+    great-circle distance^p between unit vectors; ``'torus'`` wrapped distance^p with the
+    given ``periods``; or a dense ``cost`` matrix (then x, y are not given).
+    Totals of a and b must agree to ``mass_rtol`` (no silent rescaling).
+    Raises SolverLimitReached on ``max_iterations``/``max_seconds`` and SolverCancelled
+    when ``cancel.is_set()`` becomes true; never returns a non-optimal plan.
+    """
+    a, b, metric, x, y, c, periods_arr, p = _prepare(a, b, x, y, metric, p, periods, cost)
+    sa, sb = float(a.sum()), float(b.sum())
+    if abs(sa - sb) > mass_rtol * max(sa, sb):
+        raise TransportInputError(
+            f"total masses differ: sum(a) = {sa!r}, sum(b) = {sb!r} (relative gap {abs(sa - sb) / max(sa, sb):.3g} "
+            f"> mass_rtol = {mass_rtol:g}); normalise them first")
+    for name, lim in (("max_iterations", max_iterations), ("max_seconds", max_seconds)):
+        if lim is not None and not lim > 0:
+            raise TransportInputError(f"{name} must be > 0 or None, got {lim!r}")
+
+    control = _native.Control()
+    outcome = {}
+
+    def work():
+        try:
+            outcome["value"] = _native.solve(a, b, metric, x, y, c, periods_arr, p, max_iterations or 0,
+                                             max_seconds or 0.0, threads, shortlist, tolerance, control)
+        except BaseException as exc:  # re-raised in the caller's thread
+            outcome["error"] = exc
+
+    worker = threading.Thread(target=work, name="di-transport", daemon=True)
+    worker.start()
+    while True:
+        worker.join(0.05)
+        if not worker.is_alive():
+            break
+        if cancel is not None and cancel.is_set():
+            control.cancel()
+        if progress is not None:
+            info = control.progress()
+            report(progress, "transport", None,
+                   f"{info['phase']}: {info['iterations']} pivots, {info['rounds']} pricing rounds")
+    if "error" in outcome:
+        raise outcome["error"]
+    out = outcome["value"]
+    status = out["status"]
+    if status == "error":
+        raise TransportInputError(out["message"])
+    if status == "cancelled":
+        raise SolverCancelled(f"transport solve cancelled after {out['iterations']} pivots")
+    if status in ("iteration_limit", "time_limit"):
+        raise SolverLimitReached(
+            f"transport solve stopped on its {status.replace('_', ' ')} after {out['iterations']} pivots "
+            f"(max_iterations={max_iterations}, max_seconds={max_seconds}) before reaching the optimum")
+    return TransportResult(out["source"], out["target"], out["mass"], out["cost"], out["u"], out["v"],
+                           status, out["iterations"], out["rounds"])
+
+
+def assign(x, y, *, metric="sqeuclidean", p=2, periods=None, **kwargs):
+    """Exact optimal assignment between equal-size point sets (unit masses).
+
+    Returns an AssignmentResult whose ``perm`` pairs x[i] with y[perm[i]].
+    """
+    x = _as_points(x, "x")
+    y = _as_points(y, "y")
+    if x.shape[0] != y.shape[0]:
+        raise TransportInputError(f"assign needs equal counts, got {x.shape[0]} and {y.shape[0]} points")
+    n = x.shape[0]
+    ones = np.ones(n)
+    res = solve(ones, ones, x, y, metric=metric, p=p, periods=periods, **kwargs)
+    perm = np.full(n, -1, dtype=np.intp)
+    perm[res.source] = res.target
+    if res.source.shape[0] != n or (perm < 0).any() or np.unique(perm).shape[0] != n:
+        raise RuntimeError("internal error: the optimal assignment plan is not a permutation")
+    return AssignmentResult(perm, res.cost, res.u, res.v, res.iterations)
+
+
+def cost_matrix(x, y, *, metric="sqeuclidean", p=2, periods=None):
+    """Dense ground-cost matrix, in numpy, for small problems and checks."""
+    x = _as_points(x, "x")
+    y = _as_points(y, "y")
+    if metric == "sqeuclidean":
+        return ((x[:, None, :] - y[None, :, :]) ** 2).sum(-1)
+    if metric == "euclidean":
+        return np.sqrt(((x[:, None, :] - y[None, :, :]) ** 2).sum(-1)) ** p
+    if metric == "sphere":
+        diff = np.linalg.norm(x[:, None, :] - y[None, :, :], axis=-1)
+        summ = np.linalg.norm(x[:, None, :] + y[None, :, :], axis=-1)
+        return (2.0 * np.arctan2(diff, summ)) ** p
+    if metric == "torus":
+        L = np.broadcast_to(np.asarray(periods, np.float64), (x.shape[1],))
+        d = np.abs(x[:, None, :] - y[None, :, :]) % L
+        d = np.minimum(d, L - d)
+        return np.sqrt((d ** 2).sum(-1)) ** p
+    raise TransportInputError(f"metric must be one of {METRICS}, got {metric!r}")

@@ -1,0 +1,161 @@
+// Plain C interface over the solver, loaded from Python with ctypes (which releases the
+// GIL during the call). No Python or numpy headers: one binary serves every Python.
+#include <cstring>
+#include <exception>
+#include <new>
+
+#include "costs.hpp"
+#include "network_simplex.hpp"
+
+#if defined(_WIN32)
+#define DI_API extern "C" __declspec(dllexport)
+#else
+#define DI_API extern "C" __attribute__((visibility("default")))
+#endif
+
+namespace {
+
+enum Metric : int32_t { DENSE = 0, EUCLIDEAN = 1, SPHERE = 2, TORUS = 3 };
+
+}  // namespace
+
+// Field order and types must match core/_native.py.
+struct di_request {
+  int32_t n, m;
+  const double* a;
+  const double* b;
+  int32_t metric, dim;
+  const double* x;
+  const double* y;
+  const double* cost;
+  const double* periods;
+  double p;
+  int64_t max_iterations;
+  double max_seconds;
+  int32_t threads, shortlist;
+  double tolerance;
+};
+
+struct di_result {
+  int32_t* source;  // capacity n + m - 1 (at least 1)
+  int32_t* target;
+  double* mass;
+  double* u;  // n
+  double* v;  // m
+  int64_t nnz;
+  double cost;
+  int64_t iterations;
+  int64_t rounds;
+  char* error;  // message buffer
+  int32_t error_size;
+};
+
+DI_API int32_t di_abi_version() { return 1; }
+
+DI_API void* di_control_new() { return new (std::nothrow) di::Control(); }
+DI_API void di_control_free(void* c) { delete static_cast<di::Control*>(c); }
+DI_API void di_control_cancel(void* c) { static_cast<di::Control*>(c)->cancel.store(1); }
+DI_API int64_t di_control_iterations(void* c) { return static_cast<di::Control*>(c)->iterations.load(); }
+DI_API int64_t di_control_rounds(void* c) { return static_cast<di::Control*>(c)->rounds.load(); }
+DI_API int64_t di_control_violations(void* c) { return static_cast<di::Control*>(c)->violations.load(); }
+DI_API int32_t di_control_phase(void* c) { return static_cast<di::Control*>(c)->phase.load(); }
+
+namespace {
+
+void set_error(di_result* out, const char* msg) {
+  if (!out->error || out->error_size <= 0) return;
+  std::strncpy(out->error, msg, out->error_size - 1);
+  out->error[out->error_size - 1] = '\0';
+}
+
+template <class Cost, class Make>
+int32_t run(Make make, const di_request* rq, di_result* out, di::Control* ctl) {
+  di::Options opt;
+  opt.max_iterations = rq->max_iterations;
+  opt.max_seconds = rq->max_seconds;
+  opt.threads = rq->threads;
+  opt.shortlist = rq->shortlist;
+  if (rq->tolerance > 0) opt.tolerance = rq->tolerance;
+  di::Result r = di::solve_transport<Cost>(make, rq->n, rq->m, rq->a, rq->b, opt, ctl);
+  out->iterations = r.iterations;
+  out->rounds = r.rounds;
+  if (r.status != di::OPTIMAL) return r.status;
+  const size_t nnz = r.source.size();
+  std::memcpy(out->source, r.source.data(), nnz * sizeof(int32_t));
+  std::memcpy(out->target, r.target.data(), nnz * sizeof(int32_t));
+  std::memcpy(out->mass, r.mass.data(), nnz * sizeof(double));
+  std::memcpy(out->u, r.u.data(), r.u.size() * sizeof(double));
+  std::memcpy(out->v, r.v.data(), r.v.size() * sizeof(double));
+  out->nnz = static_cast<int64_t>(nnz);
+  out->cost = r.cost;
+  return di::OPTIMAL;
+}
+
+}  // namespace
+
+// Returns a di::Status (0 optimal, 1 iteration limit, 2 time limit, 3 cancelled) or -1
+// with a message in out->error.
+DI_API int32_t di_solve(const di_request* rq, di_result* out, void* control) {
+  try {
+    auto* ctl = static_cast<di::Control*>(control);
+    if (rq->n < 1 || rq->m < 1) throw di::InputError("need at least one source and one target");
+    for (int32_t i = 0; i < rq->n; ++i)
+      if (!(rq->a[i] >= 0) || !std::isfinite(rq->a[i])) throw di::InputError("source masses must be finite and >= 0");
+    for (int32_t j = 0; j < rq->m; ++j)
+      if (!(rq->b[j] >= 0) || !std::isfinite(rq->b[j])) throw di::InputError("target masses must be finite and >= 0");
+    if (!(rq->p >= 1.0) || !std::isfinite(rq->p)) throw di::InputError("p must be finite and >= 1");
+    switch (rq->metric) {
+      case DENSE: {
+        if (!rq->cost) throw di::InputError("dense metric needs a cost matrix");
+        auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
+          return di::DenseCost(rq->cost, rq->m, si, tj);
+        };
+        return run<di::DenseCost>(make, rq, out, ctl);
+      }
+      case EUCLIDEAN: {
+        if (!rq->x || !rq->y || rq->dim < 1) throw di::InputError("euclidean metric needs points");
+        if (rq->dim == 2) {
+          auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
+            return di::EuclideanCost<2>(rq->x, rq->y, 2, rq->p, si, tj);
+          };
+          return run<di::EuclideanCost<2>>(make, rq, out, ctl);
+        }
+        if (rq->dim == 3) {
+          auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
+            return di::EuclideanCost<3>(rq->x, rq->y, 3, rq->p, si, tj);
+          };
+          return run<di::EuclideanCost<3>>(make, rq, out, ctl);
+        }
+        auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
+          return di::EuclideanCost<0>(rq->x, rq->y, rq->dim, rq->p, si, tj);
+        };
+        return run<di::EuclideanCost<0>>(make, rq, out, ctl);
+      }
+      case SPHERE: {
+        if (!rq->x || !rq->y || rq->dim < 2) throw di::InputError("sphere metric needs unit vectors");
+        auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
+          return di::SphereCost(rq->x, rq->y, rq->dim, rq->p, si, tj);
+        };
+        return run<di::SphereCost>(make, rq, out, ctl);
+      }
+      case TORUS: {
+        if (!rq->x || !rq->y || !rq->periods || rq->dim < 1) throw di::InputError("torus metric needs points and periods");
+        for (int32_t d = 0; d < rq->dim; ++d)
+          if (!(rq->periods[d] > 0) || !std::isfinite(rq->periods[d])) throw di::InputError("torus periods must be finite and > 0");
+        auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
+          return di::TorusCost(rq->x, rq->y, rq->dim, rq->periods, rq->p, si, tj);
+        };
+        return run<di::TorusCost>(make, rq, out, ctl);
+      }
+      default:
+        throw di::InputError("unknown metric code");
+    }
+  } catch (const std::bad_alloc&) {
+    set_error(out, "out of memory in the native solver");
+  } catch (const std::exception& e) {
+    set_error(out, e.what());
+  } catch (...) {
+    set_error(out, "unknown native error");
+  }
+  return -1;
+}

@@ -1,0 +1,479 @@
+// Primal network simplex for the transportation problem on the implicit complete
+// bipartite graph (sources -> targets), written for this project from the textbook
+// algorithm (Ahuja, Magnanti & Orlin, ch. 11; Cunningham's strongly feasible trees;
+// Kelly & O'Neill's block search pricing).
+//
+// Design:
+//  * Masses are converted to 64-bit fixed point with an exact common total, so flow
+//    updates, ratio tests and degeneracy decisions are exact integer arithmetic.
+//  * Arcs are never stored. Pricing scans a shortlist (the k cheapest targets of every
+//    source, cost cached) with block search; when the shortlist has no eligible arc, a
+//    full pass over all n*m pairs (both cores) adds each source's most violating arc.
+//    The solve ends only when a full pass finds no violation: the optimum is certified
+//    over all pairs, not just the shortlist.
+//  * The initial basis is a star on an artificial root (source->root cost 0,
+//    root->target cost M > max cost), so it starts strongly feasible; the leaving-arc
+//    rule keeps it strongly feasible, which rules out cycling on degenerate pivots.
+#pragma once
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace di {
+
+struct Control {
+  std::atomic<int> cancel{0};
+  std::atomic<int64_t> iterations{0};
+  std::atomic<int64_t> rounds{0};
+  std::atomic<int64_t> violations{-1};
+  std::atomic<int> phase{0};  // 0 setup, 1 shortlist, 2 pivoting, 3 full pricing, 4 done
+};
+
+enum Status : int { OPTIMAL = 0, ITERATION_LIMIT = 1, TIME_LIMIT = 2, CANCELLED = 3 };
+
+struct Options {
+  int64_t max_iterations = 0;  // 0: no limit
+  double max_seconds = 0.0;    // 0: no limit
+  int threads = 0;             // 0: all hardware threads
+  int shortlist = 0;           // candidates per source; 0: automatic
+  double tolerance = 1e-13;    // an arc is eligible if c - u - v < -tolerance * (|c| + |u| + |v|)
+};
+
+struct Result {
+  Status status = OPTIMAL;
+  std::vector<int32_t> source, target;
+  std::vector<double> mass;
+  std::vector<double> u, v;
+  double cost = 0.0;
+  int64_t iterations = 0;
+  int64_t rounds = 0;
+};
+
+class InputError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Fixed-point masses: every entry becomes an integer and both sides sum to exactly `total`.
+// Equal masses stay exactly equal (so an assignment problem keeps integral vertices).
+inline std::vector<int64_t> to_fixed_point(const double* w, int32_t count, long double sum, int64_t total) {
+  std::vector<int64_t> out(count, 0);
+  bool uniform = count > 0 && w[0] > 0;
+  for (int32_t k = 1; k < count && uniform; ++k) uniform = w[k] == w[0];
+  if (uniform && total % count == 0) {
+    std::fill(out.begin(), out.end(), total / count);
+    return out;
+  }
+  long double prefix = 0.0L;
+  int64_t previous = 0;
+  for (int32_t k = 0; k < count; ++k) {
+    prefix += w[k];
+    int64_t here = (k + 1 == count) ? total : static_cast<int64_t>(std::llround(prefix / sum * (long double)total));
+    here = std::min(here, total);
+    here = std::max(here, previous);
+    out[k] = here - previous;
+    previous = here;
+  }
+  return out;
+}
+
+// A fixed-point total near 2^60 divisible by both counts when that is cheap.
+inline int64_t fixed_point_total(int64_t n, int64_t m) {
+  int64_t g = n, h = m;
+  while (h) g %= h, std::swap(g, h);
+  const int64_t lcm = n / g * m;
+  const int64_t base = int64_t(1) << 60;
+  return (lcm > 0 && lcm < (int64_t(1) << 40)) ? base - base % lcm : base;
+}
+
+template <class Body>
+void parallel_rows(int32_t count, int threads, Body body) {
+  if (threads <= 1 || count < 256) {
+    body(0, count, 0);
+    return;
+  }
+  std::vector<std::thread> pool;
+  const int32_t chunk = (count + threads - 1) / threads;
+  for (int t = 1; t < threads; ++t) {
+    const int32_t lo = std::min(count, t * chunk), hi = std::min(count, (t + 1) * chunk);
+    pool.emplace_back([=, &body] { body(lo, hi, t); });
+  }
+  body(0, std::min(count, chunk), 0);
+  for (auto& th : pool) th.join();
+}
+
+template <class Cost>
+class TransportSimplex {
+ public:
+  TransportSimplex(const Cost& cost, int32_t ns, int32_t mt, std::vector<int64_t> supply,
+                   std::vector<int64_t> demand, const Options& opt, Control* ctl)
+      : c_(cost), ns_(ns), mt_(mt), root_(ns + mt), opt_(opt), ctl_(ctl) {
+    threads_ = opt.threads > 0 ? opt.threads : std::max(1u, std::thread::hardware_concurrency());
+    cost_scale_ = std::max(c_.upper_bound(), std::numeric_limits<double>::min());
+    if (!std::isfinite(cost_scale_)) throw InputError("costs must be finite");
+    // Any M above the largest cost drives the artificial flow out (a root path i->root->j
+    // can always be replaced by the arc i->j); a small M keeps the potentials accurate.
+    big_m_ = 2.0 * cost_scale_;
+    tol_ = opt.tolerance;
+    init_tree(supply, demand);
+  }
+
+  Status run() {
+    start_ = std::chrono::steady_clock::now();
+    if (ctl_) ctl_->phase.store(1);
+    build_shortlist();
+    if (ctl_) ctl_->phase.store(2);
+    for (;;) {
+      int64_t k = price_shortlist();
+      if (k < 0) {
+        if (ctl_) ctl_->phase.store(3);
+        recompute_potentials();
+        ++rounds_;
+        const int64_t added = full_pricing();
+        if (ctl_) ctl_->rounds.store(rounds_), ctl_->violations.store(added);
+        if (added < 0) return CANCELLED;
+        if (added == 0) break;
+        if (ctl_) ctl_->phase.store(2);
+        continue;
+      }
+      pivot(cand_i_[k], cand_j_[k], cand_c_[k]);
+      ++iterations_;
+      if (opt_.max_iterations > 0 && iterations_ >= opt_.max_iterations) return ITERATION_LIMIT;
+      if ((iterations_ & 1023) == 0) {
+        if (ctl_) {
+          ctl_->iterations.store(iterations_);
+          if (ctl_->cancel.load()) return CANCELLED;
+        }
+        if (out_of_time()) return TIME_LIMIT;
+      }
+    }
+    recompute_potentials();
+    if (ctl_) ctl_->iterations.store(iterations_), ctl_->phase.store(4);
+    return OPTIMAL;
+  }
+
+  int64_t iterations() const { return iterations_; }
+  int64_t rounds() const { return rounds_; }
+
+  // Basic arcs with positive flow, as (active source, active target, fixed-point flow).
+  template <class Emit>
+  void for_each_flow(Emit emit) const {
+    for (int32_t v = 0; v < root_; ++v) {
+      const int32_t par = parent_[v];
+      if (par == root_ || flow_[v] == 0) continue;
+      if (v < ns_) emit(v, par - ns_, flow_[v]);
+      else emit(par, v - ns_, flow_[v]);
+    }
+    (void)0;
+  }
+  bool artificial_flow_left() const {
+    for (int32_t v = 0; v < root_; ++v)
+      if (parent_[v] == root_ && flow_[v] != 0) return true;
+    return false;
+  }
+  double potential(int32_t node) const { return pi_[node]; }
+  const Cost& cost() const { return c_; }
+
+ private:
+  const Cost& c_;
+  int32_t ns_, mt_, root_;
+  Options opt_;
+  Control* ctl_;
+  int threads_ = 1;
+  double cost_scale_ = 1.0, big_m_ = 3.0, tol_ = 0.0;
+  int64_t iterations_ = 0, rounds_ = 0;
+  std::chrono::steady_clock::time_point start_;
+
+  // Spanning tree: parent, flow on the arc to the parent, depth, potential and children.
+  // The orientation of a node's tree arc is implied by its side: a source's arc points
+  // to its parent (source -> target or source -> root), a target's arc points to it.
+  std::vector<int32_t> parent_, depth_, first_child_, next_sib_, prev_sib_;
+  std::vector<int64_t> flow_;
+  std::vector<double> pi_;  // reduced cost of arc a->b is c_ab - pi[a] + pi[b]
+
+  // Shortlist of candidate arcs with cached costs.
+  std::vector<int32_t> cand_i_, cand_j_;
+  std::vector<double> cand_c_;
+  size_t cand_pos_ = 0;
+
+  bool out_of_time() const {
+    if (opt_.max_seconds <= 0) return false;
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    return s > opt_.max_seconds;
+  }
+
+  void unlink(int32_t v) {
+    const int32_t par = parent_[v];
+    if (prev_sib_[v] >= 0) next_sib_[prev_sib_[v]] = next_sib_[v];
+    else first_child_[par] = next_sib_[v];
+    if (next_sib_[v] >= 0) prev_sib_[next_sib_[v]] = prev_sib_[v];
+  }
+  void link(int32_t v, int32_t par) {
+    parent_[v] = par;
+    prev_sib_[v] = -1;
+    next_sib_[v] = first_child_[par];
+    if (first_child_[par] >= 0) prev_sib_[first_child_[par]] = v;
+    first_child_[par] = v;
+  }
+
+  void init_tree(const std::vector<int64_t>& supply, const std::vector<int64_t>& demand) {
+    const int32_t nodes = root_ + 1;
+    parent_.assign(nodes, -1);
+    depth_.assign(nodes, 1);
+    first_child_.assign(nodes, -1);
+    next_sib_.assign(nodes, -1);
+    prev_sib_.assign(nodes, -1);
+    flow_.assign(nodes, 0);
+    pi_.assign(nodes, 0.0);
+    depth_[root_] = 0;
+    for (int32_t v = root_ - 1; v >= 0; --v) {
+      link(v, root_);
+      if (v < ns_) flow_[v] = supply[v], pi_[v] = 0.0;
+      else flow_[v] = demand[v - ns_], pi_[v] = -big_m_;
+    }
+  }
+
+  double tree_arc_cost(int32_t v) const {
+    const int32_t par = parent_[v];
+    if (par == root_) return v < ns_ ? 0.0 : big_m_;
+    return v < ns_ ? c_(v, par - ns_) : c_(par, v - ns_);
+  }
+
+  // Preorder walk of the subtree below `top` (excluding top), parents before children.
+  template <class Visit>
+  void walk_below(int32_t top, Visit visit) {
+    int32_t v = first_child_[top];
+    if (v < 0) return;
+    for (;;) {
+      visit(v);
+      if (first_child_[v] >= 0) {
+        v = first_child_[v];
+        continue;
+      }
+      while (v != top && next_sib_[v] < 0) v = parent_[v];
+      if (v == top) return;
+      v = next_sib_[v];
+    }
+  }
+
+  void recompute_potentials() {
+    pi_[root_] = 0.0;
+    walk_below(root_, [&](int32_t v) {
+      const double c = tree_arc_cost(v);
+      pi_[v] = v < ns_ ? pi_[parent_[v]] + c : pi_[parent_[v]] - c;
+      depth_[v] = depth_[parent_[v]] + 1;
+    });
+  }
+
+  void build_shortlist() {
+    int k = opt_.shortlist > 0 ? opt_.shortlist : 24;
+    k = std::min<int>(k, mt_);
+    std::vector<std::vector<int32_t>> part_j(threads_);
+    std::vector<std::vector<double>> part_c(threads_);
+    std::vector<std::vector<int32_t>> part_i(threads_);
+    parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
+      std::vector<std::pair<double, int32_t>> row(mt_);
+      auto& oj = part_j[t];
+      auto& oc = part_c[t];
+      auto& oi = part_i[t];
+      for (int32_t i = lo; i < hi; ++i) {
+        for (int32_t j = 0; j < mt_; ++j) row[j] = {c_(i, j), j};
+        std::nth_element(row.begin(), row.begin() + (k - 1), row.end());
+        for (int q = 0; q < k; ++q) oi.push_back(i), oj.push_back(row[q].second), oc.push_back(row[q].first);
+      }
+    });
+    for (int t = 0; t < threads_; ++t) {
+      cand_i_.insert(cand_i_.end(), part_i[t].begin(), part_i[t].end());
+      cand_j_.insert(cand_j_.end(), part_j[t].begin(), part_j[t].end());
+      cand_c_.insert(cand_c_.end(), part_c[t].begin(), part_c[t].end());
+    }
+  }
+
+  // Block search over the shortlist: returns the most negative arc of the first block
+  // that holds an eligible arc, or -1 when no shortlist arc is eligible.
+  int64_t price_shortlist() {
+    const size_t count = cand_i_.size();
+    if (count == 0) return -1;
+    const size_t block = std::max<size_t>(64, static_cast<size_t>(std::sqrt(static_cast<double>(count))));
+    double best = 0.0;
+    int64_t best_k = -1;
+    size_t in_block = 0;
+    size_t k = cand_pos_;
+    for (size_t seen = 0; seen < count; ++seen) {
+      const double pu = pi_[cand_i_[k]], pv = pi_[ns_ + cand_j_[k]];
+      const double r = cand_c_[k] - pu + pv;
+      if (r < best && r < -tol_ * (std::fabs(cand_c_[k]) + std::fabs(pu) + std::fabs(pv)))
+        best = r, best_k = static_cast<int64_t>(k);
+      if (++k == count) k = 0;
+      if (++in_block == block) {
+        if (best_k >= 0) break;
+        in_block = 0;
+      }
+    }
+    cand_pos_ = k;
+    return best_k;
+  }
+
+  // One pass over all pairs; appends every source's most violating arc to the shortlist.
+  // Returns the number of arcs added, or -1 when cancelled.
+  int64_t full_pricing() {
+    std::vector<std::vector<int32_t>> part_i(threads_), part_j(threads_);
+    std::vector<std::vector<double>> part_c(threads_);
+    std::atomic<bool> cancelled{false};
+    parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
+      const double* piv = pi_.data() + ns_;
+      for (int32_t i = lo; i < hi; ++i) {
+        if (((i - lo) & 255) == 0 && ctl_ && ctl_->cancel.load()) {
+          cancelled = true;
+          return;
+        }
+        const double pu = pi_[i];
+        double best = 0.0;
+        int32_t best_j = -1;
+        for (int32_t j = 0; j < mt_; ++j) {
+          const double c = c_(i, j);
+          const double r = c - pu + piv[j];
+          if (r < best && r < -tol_ * (std::fabs(c) + std::fabs(pu) + std::fabs(piv[j]))) best = r, best_j = j;
+        }
+        if (best_j >= 0) part_i[t].push_back(i), part_j[t].push_back(best_j), part_c[t].push_back(c_(i, best_j));
+      }
+    });
+    if (cancelled) return -1;
+    int64_t added = 0;
+    for (int t = 0; t < threads_; ++t) {
+      cand_i_.insert(cand_i_.end(), part_i[t].begin(), part_i[t].end());
+      cand_j_.insert(cand_j_.end(), part_j[t].begin(), part_j[t].end());
+      cand_c_.insert(cand_c_.end(), part_c[t].begin(), part_c[t].end());
+      added += static_cast<int64_t>(part_i[t].size());
+    }
+    return added;
+  }
+
+  void pivot(int32_t i, int32_t j, double cij) {
+    const int32_t s = i, t = ns_ + j;
+    const double r = cij - pi_[s] + pi_[t];
+    // The cycle is s -> t (entering arc), the tree path t .. join, then join .. s.
+    int32_t a = s, b = t;
+    while (a != b) {
+      if (depth_[a] > depth_[b]) a = parent_[a];
+      else if (depth_[b] > depth_[a]) b = parent_[b];
+      else a = parent_[a], b = parent_[b];
+    }
+    const int32_t join = a;
+    // Ratio test. Ties go to the last blocking arc met when walking the cycle in its
+    // direction from the join: that keeps the tree strongly feasible.
+    int64_t delta = std::numeric_limits<int64_t>::max();
+    int32_t out = -1;
+    bool out_on_source_side = false;
+    for (int32_t v = s; v != join; v = parent_[v])
+      if (v < ns_ && flow_[v] < delta) delta = flow_[v], out = v, out_on_source_side = true;
+    for (int32_t v = t; v != join; v = parent_[v])
+      if (v >= ns_ && flow_[v] <= delta) delta = flow_[v], out = v, out_on_source_side = false;
+    if (delta > 0) {
+      for (int32_t v = s; v != join; v = parent_[v]) flow_[v] += v < ns_ ? -delta : delta;
+      for (int32_t v = t; v != join; v = parent_[v]) flow_[v] += v >= ns_ ? -delta : delta;
+    }
+    // The subtree below the leaving arc holds q; re-hang it from p by the entering arc.
+    const int32_t q = out_on_source_side ? s : t;
+    const int32_t p = out_on_source_side ? t : s;
+    const double shift = out_on_source_side ? r : -r;
+    int32_t prev = p, v = q;
+    int64_t carry = delta;
+    for (;;) {
+      const int32_t next = parent_[v];
+      const int64_t next_flow = flow_[v];
+      unlink(v);
+      link(v, prev);
+      flow_[v] = carry;
+      if (v == out) break;
+      prev = v;
+      v = next;
+      carry = next_flow;
+    }
+    depth_[q] = depth_[p] + 1;
+    pi_[q] += shift;
+    walk_below(q, [&](int32_t x) {
+      depth_[x] = depth_[parent_[x]] + 1;
+      pi_[x] += shift;
+    });
+  }
+};
+
+// Solve the transportation problem for one cost. Masses must be non-negative and finite
+// with matching totals (checked by the caller). Zero-mass nodes are left out of the
+// simplex and get duals that keep the certificate valid over all pairs.
+template <class Cost, class MakeCost>
+Result solve_transport(MakeCost make_cost, int32_t n, int32_t m, const double* a, const double* b,
+                       const Options& opt, Control* ctl) {
+  Result res;
+  res.u.assign(n, 0.0);
+  res.v.assign(m, 0.0);
+  long double sum_a = 0.0L, sum_b = 0.0L;
+  for (int32_t i = 0; i < n; ++i) sum_a += a[i];
+  for (int32_t j = 0; j < m; ++j) sum_b += b[j];
+  std::vector<int32_t> src_keep, tgt_keep;
+  std::vector<int64_t> supply, demand;
+  int64_t total = int64_t(1) << 60;
+  if (sum_a > 0 && sum_b > 0) {
+    total = fixed_point_total(n, m);
+    const std::vector<int64_t> fa = to_fixed_point(a, n, sum_a, total), fb = to_fixed_point(b, m, sum_b, total);
+    for (int32_t i = 0; i < n; ++i)
+      if (fa[i] > 0) src_keep.push_back(i), supply.push_back(fa[i]);
+    for (int32_t j = 0; j < m; ++j)
+      if (fb[j] > 0) tgt_keep.push_back(j), demand.push_back(fb[j]);
+  }
+  const double unit = static_cast<double>((sum_a + sum_b) / 2.0L / (long double)total);
+  std::vector<int32_t> all_src(n), all_tgt(m);
+  for (int32_t i = 0; i < n; ++i) all_src[i] = i;
+  for (int32_t j = 0; j < m; ++j) all_tgt[j] = j;
+  const Cost full = make_cost(all_src, all_tgt);
+
+  std::vector<char> src_active(n, 0), tgt_active(m, 0);
+  if (!src_keep.empty()) {
+    const Cost active = make_cost(src_keep, tgt_keep);
+    TransportSimplex<Cost> simplex(active, static_cast<int32_t>(src_keep.size()),
+                                   static_cast<int32_t>(tgt_keep.size()), supply, demand, opt, ctl);
+    res.status = simplex.run();
+    res.iterations = simplex.iterations();
+    res.rounds = simplex.rounds();
+    if (res.status != OPTIMAL) return res;
+    if (simplex.artificial_flow_left()) throw std::logic_error("artificial flow left at optimum");
+    long double total_cost = 0.0L;
+    simplex.for_each_flow([&](int32_t i, int32_t j, int64_t f) {
+      const double mass = static_cast<double>(f) * unit;
+      res.source.push_back(src_keep[i]);
+      res.target.push_back(tgt_keep[j]);
+      res.mass.push_back(mass);
+      total_cost += static_cast<long double>(active(i, j)) * mass;
+    });
+    res.cost = static_cast<double>(total_cost);
+    for (size_t i = 0; i < src_keep.size(); ++i) res.u[src_keep[i]] = simplex.potential(static_cast<int32_t>(i)), src_active[src_keep[i]] = 1;
+    const int32_t ns = static_cast<int32_t>(src_keep.size());
+    for (size_t j = 0; j < tgt_keep.size(); ++j) res.v[tgt_keep[j]] = -simplex.potential(ns + static_cast<int32_t>(j)), tgt_active[tgt_keep[j]] = 1;
+  }
+  // Duals of zero-mass nodes: the largest values that keep u_i + v_j <= c_ij everywhere.
+  for (int32_t j = 0; j < m; ++j) {
+    if (tgt_active[j]) continue;
+    double best = std::numeric_limits<double>::infinity();
+    for (int32_t i = 0; i < n; ++i)
+      if (src_active[i]) best = std::min(best, full(i, j) - res.u[i]);
+    res.v[j] = std::isfinite(best) ? best : 0.0;
+  }
+  for (int32_t i = 0; i < n; ++i) {
+    if (src_active[i]) continue;
+    double best = std::numeric_limits<double>::infinity();
+    for (int32_t j = 0; j < m; ++j) best = std::min(best, full(i, j) - res.v[j]);
+    res.u[i] = std::isfinite(best) ? best : 0.0;
+  }
+  return res;
+}
+
+}  // namespace di
