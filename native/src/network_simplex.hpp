@@ -130,6 +130,7 @@ class TransportSimplex {
     start_ = std::chrono::steady_clock::now();
     if (ctl_) ctl_->phase.store(1);
     build_shortlist();
+    if (ctl_ && ctl_->cancel.load()) return CANCELLED;
     if (ctl_) ctl_->phase.store(2);
     for (;;) {
       int64_t k = price_shortlist();
@@ -285,6 +286,7 @@ class TransportSimplex {
       auto& oc = part_c[t];
       auto& oi = part_i[t];
       for (int32_t i = lo; i < hi; ++i) {
+        if (((i - lo) & 63) == 0 && ctl_ && ctl_->cancel.load()) return;
         for (int32_t j = 0; j < mt_; ++j) row[j] = {c_(i, j), j};
         std::nth_element(row.begin(), row.begin() + (k - 1), row.end());
         for (int q = 0; q < k; ++q) oi.push_back(i), oj.push_back(row[q].second), oc.push_back(row[q].first);
