@@ -7,8 +7,8 @@
 //  * Masses are converted to 64-bit fixed point with an exact common total, so flow
 //    updates, ratio tests and degeneracy decisions are exact integer arithmetic.
 //  * Arcs are never stored. Pricing scans a shortlist (the k cheapest targets of every
-//    source, cost cached) with block search; when the shortlist has no eligible arc, a
-//    full pass over all n*m pairs (both cores) adds each source's most violating arc.
+//    source under the current duals, cost cached) with block search; when the shortlist
+//    has no eligible arc, a full pass over all n*m pairs (both cores) refreshes it.
 //    The solve ends only when a full pass finds no violation: the optimum is certified
 //    over all pairs, not just the shortlist.
 //  * The initial basis is a star on an artificial root (source->root cost 0,
@@ -17,6 +17,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cstdio>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -44,7 +45,7 @@ struct Options {
   double max_seconds = 0.0;    // 0: no limit
   int threads = 0;             // 0: all hardware threads
   int shortlist = 0;           // candidates per source; 0: automatic
-  double tolerance = 1e-13;    // an arc is eligible if c - u - v < -tolerance * (|c| + |u| + |v|)
+  double tolerance = 1e-13;    // eligible: c - u - v < -tolerance * (|c| + magnitudes summed into u, v)
 };
 
 struct Result {
@@ -128,32 +129,27 @@ class TransportSimplex {
 
   Status run() {
     start_ = std::chrono::steady_clock::now();
-    if (ctl_) ctl_->phase.store(1);
-    build_shortlist();
-    if (ctl_ && ctl_->cancel.load()) return CANCELLED;
-    if (ctl_) ctl_->phase.store(2);
     for (;;) {
-      int64_t k = price_shortlist();
-      if (k < 0) {
-        if (ctl_) ctl_->phase.store(3);
-        recompute_potentials();
-        ++rounds_;
-        const int64_t added = full_pricing();
-        if (ctl_) ctl_->rounds.store(rounds_), ctl_->violations.store(added);
-        if (added < 0) return CANCELLED;
-        if (added == 0) break;
-        if (ctl_) ctl_->phase.store(2);
-        continue;
-      }
-      pivot(cand_i_[k], cand_j_[k], cand_c_[k]);
-      ++iterations_;
-      if (opt_.max_iterations > 0 && iterations_ >= opt_.max_iterations) return ITERATION_LIMIT;
-      if ((iterations_ & 1023) == 0) {
-        if (ctl_) {
-          ctl_->iterations.store(iterations_);
-          if (ctl_->cancel.load()) return CANCELLED;
+      if (ctl_) ctl_->phase.store(rounds_ == 0 ? 1 : 3);
+      if (rounds_ > 0) recompute_potentials();
+      const int64_t violating = refresh_shortlist();
+      ++rounds_;
+      if (ctl_) ctl_->rounds.store(rounds_), ctl_->violations.store(violating);
+      if (violating < 0) return CANCELLED;
+      if (violating == 0) break;  // a full pass over all pairs found no violation
+      if (out_of_time()) return TIME_LIMIT;
+      if (ctl_) ctl_->phase.store(2);
+      for (int64_t k; (k = price_shortlist()) >= 0;) {
+        pivot(cand_i_[k], cand_j_[k], cand_c_[k]);
+        ++iterations_;
+        if (opt_.max_iterations > 0 && iterations_ >= opt_.max_iterations) return ITERATION_LIMIT;
+        if ((iterations_ & 1023) == 0) {
+          if (ctl_) {
+            ctl_->iterations.store(iterations_);
+            if (ctl_->cancel.load()) return CANCELLED;
+          }
+          if (out_of_time()) return TIME_LIMIT;
         }
-        if (out_of_time()) return TIME_LIMIT;
       }
     }
     recompute_potentials();
@@ -199,6 +195,9 @@ class TransportSimplex {
   std::vector<int32_t> parent_, depth_, first_child_, next_sib_, prev_sib_;
   std::vector<int64_t> flow_;
   std::vector<double> pi_;  // reduced cost of arc a->b is c_ab - pi[a] + pi[b]
+  // Bound on the magnitudes summed into pi (sum of |costs| along the tree path, plus
+  // shifts): rounding noise in a reduced cost is a few ulps of |c| + mag[a] + mag[b].
+  std::vector<double> mag_;
 
   // Shortlist of candidate arcs with cached costs.
   std::vector<int32_t> cand_i_, cand_j_;
@@ -234,11 +233,12 @@ class TransportSimplex {
     prev_sib_.assign(nodes, -1);
     flow_.assign(nodes, 0);
     pi_.assign(nodes, 0.0);
+    mag_.assign(nodes, 0.0);
     depth_[root_] = 0;
     for (int32_t v = root_ - 1; v >= 0; --v) {
       link(v, root_);
       if (v < ns_) flow_[v] = supply[v], pi_[v] = 0.0;
-      else flow_[v] = demand[v - ns_], pi_[v] = -big_m_;
+      else flow_[v] = demand[v - ns_], pi_[v] = -big_m_, mag_[v] = big_m_;
     }
   }
 
@@ -270,33 +270,9 @@ class TransportSimplex {
     walk_below(root_, [&](int32_t v) {
       const double c = tree_arc_cost(v);
       pi_[v] = v < ns_ ? pi_[parent_[v]] + c : pi_[parent_[v]] - c;
+      mag_[v] = mag_[parent_[v]] + std::fabs(c);
       depth_[v] = depth_[parent_[v]] + 1;
     });
-  }
-
-  void build_shortlist() {
-    int k = opt_.shortlist > 0 ? opt_.shortlist : 24;
-    k = std::min<int>(k, mt_);
-    std::vector<std::vector<int32_t>> part_j(threads_);
-    std::vector<std::vector<double>> part_c(threads_);
-    std::vector<std::vector<int32_t>> part_i(threads_);
-    parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
-      std::vector<std::pair<double, int32_t>> row(mt_);
-      auto& oj = part_j[t];
-      auto& oc = part_c[t];
-      auto& oi = part_i[t];
-      for (int32_t i = lo; i < hi; ++i) {
-        if (((i - lo) & 63) == 0 && ctl_ && ctl_->cancel.load()) return;
-        for (int32_t j = 0; j < mt_; ++j) row[j] = {c_(i, j), j};
-        std::nth_element(row.begin(), row.begin() + (k - 1), row.end());
-        for (int q = 0; q < k; ++q) oi.push_back(i), oj.push_back(row[q].second), oc.push_back(row[q].first);
-      }
-    });
-    for (int t = 0; t < threads_; ++t) {
-      cand_i_.insert(cand_i_.end(), part_i[t].begin(), part_i[t].end());
-      cand_j_.insert(cand_j_.end(), part_j[t].begin(), part_j[t].end());
-      cand_c_.insert(cand_c_.end(), part_c[t].begin(), part_c[t].end());
-    }
   }
 
   // Block search over the shortlist: returns the most negative arc of the first block
@@ -310,9 +286,9 @@ class TransportSimplex {
     size_t in_block = 0;
     size_t k = cand_pos_;
     for (size_t seen = 0; seen < count; ++seen) {
-      const double pu = pi_[cand_i_[k]], pv = pi_[ns_ + cand_j_[k]];
-      const double r = cand_c_[k] - pu + pv;
-      if (r < best && r < -tol_ * (std::fabs(cand_c_[k]) + std::fabs(pu) + std::fabs(pv)))
+      const int32_t a = cand_i_[k], b = ns_ + cand_j_[k];
+      const double r = cand_c_[k] - pi_[a] + pi_[b];
+      if (r < best && r < -tol_ * (std::fabs(cand_c_[k]) + mag_[a] + mag_[b]))
         best = r, best_k = static_cast<int64_t>(k);
       if (++k == count) k = 0;
       if (++in_block == block) {
@@ -324,44 +300,85 @@ class TransportSimplex {
     return best_k;
   }
 
-  // One pass over all pairs; appends every source's most violating arc to the shortlist.
-  // Returns the number of arcs added, or -1 when cancelled.
-  int64_t full_pricing() {
-    std::vector<std::vector<int32_t>> part_i(threads_), part_j(threads_);
-    std::vector<std::vector<double>> part_c(threads_);
+  // One pass over all pairs (both cores). Each source keeps `ks` static candidates (its
+  // cheapest targets, chosen in the first pass) and `kd` dynamic ones: its arcs of least
+  // reduced cost under the current duals. Returns the number of sources that still have a
+  // violating arc (0 certifies optimality over all pairs), or -1 when cancelled.
+  int64_t refresh_shortlist() {
+    const int ks = std::max(1, std::min<int>(opt_.shortlist > 0 ? opt_.shortlist : 16, mt_));
+    const int kd = std::max(1, std::min<int>(8, mt_));
+    const int k = ks + kd;
+    const bool first = cand_i_.empty();
+    if (first) {
+      const size_t total = static_cast<size_t>(ns_) * k;
+      cand_i_.assign(total, 0);
+      cand_j_.assign(total, 0);
+      cand_c_.assign(total, 0.0);
+      for (int32_t i = 0; i < ns_; ++i)
+        for (int q = 0; q < k; ++q) cand_i_[static_cast<size_t>(i) * k + q] = i;
+    }
     std::atomic<bool> cancelled{false};
+    std::vector<int64_t> violating(threads_, 0);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
       const double* piv = pi_.data() + ns_;
+      const double* magv = mag_.data() + ns_;
+      TopK by_reduced(kd), by_cost(first ? ks : 0);
       for (int32_t i = lo; i < hi; ++i) {
-        if (((i - lo) & 255) == 0 && ctl_ && ctl_->cancel.load()) {
+        if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
           cancelled = true;
           return;
         }
-        const double pu = pi_[i];
-        double best = 0.0;
-        int32_t best_j = -1;
+        const double pu = pi_[i], mu = mag_[i];
+        bool violates = false;
+        by_reduced.clear();
+        by_cost.clear();
         for (int32_t j = 0; j < mt_; ++j) {
           const double c = c_(i, j);
           const double r = c - pu + piv[j];
-          if (r < best && r < -tol_ * (std::fabs(c) + std::fabs(pu) + std::fabs(piv[j]))) best = r, best_j = j;
+          by_reduced.offer(r, c, j);
+          if (first) by_cost.offer(c, c, j);
+          if (r < 0 && !violates && r < -tol_ * (std::fabs(c) + mu + magv[j])) violates = true;
         }
-        if (best_j >= 0) part_i[t].push_back(i), part_j[t].push_back(best_j), part_c[t].push_back(c_(i, best_j));
+        violating[t] += violates;
+        const size_t base = static_cast<size_t>(i) * k;
+        if (first) by_cost.write(&cand_j_[base], &cand_c_[base]);
+        by_reduced.write(&cand_j_[base + ks], &cand_c_[base + ks]);
       }
     });
     if (cancelled) return -1;
-    int64_t added = 0;
-    for (int t = 0; t < threads_; ++t) {
-      cand_i_.insert(cand_i_.end(), part_i[t].begin(), part_i[t].end());
-      cand_j_.insert(cand_j_.end(), part_j[t].begin(), part_j[t].end());
-      cand_c_.insert(cand_c_.end(), part_c[t].begin(), part_c[t].end());
-      added += static_cast<int64_t>(part_i[t].size());
-    }
-    return added;
+    int64_t count = 0;
+    for (int64_t v : violating) count += v;
+    return count;
   }
+
+  // The k entries of least key offered so far (k is small; replacements are rare).
+  struct TopK {
+    int k, size = 0, worst = 0;
+    std::vector<double> key, cost;
+    std::vector<int32_t> idx;
+    explicit TopK(int k_) : k(k_), key(k_), cost(k_), idx(k_) {}
+    void clear() { size = 0, worst = 0; }
+    void offer(double kv, double c, int32_t j) {
+      if (size < k) {
+        key[size] = kv, cost[size] = c, idx[size] = j;
+        if (++size == k) find_worst();
+      } else if (kv < key[worst]) {
+        key[worst] = kv, cost[worst] = c, idx[worst] = j;
+        find_worst();
+      }
+    }
+    void find_worst() { worst = static_cast<int>(std::max_element(key.begin(), key.begin() + size) - key.begin()); }
+    void write(int32_t* out_j, double* out_c) const {
+      for (int q = 0; q < k; ++q) out_j[q] = idx[q < size ? q : 0], out_c[q] = cost[q < size ? q : 0];
+    }
+  };
 
   void pivot(int32_t i, int32_t j, double cij) {
     const int32_t s = i, t = ns_ + j;
     const double r = cij - pi_[s] + pi_[t];
+#ifdef DI_DEBUG
+    if (iterations_ > 19970) fprintf(stderr, "pivot %d %d c=%.17g r=%.3g pu=%.17g pv=%.17g\n", i, j, cij, r, pi_[s], pi_[t]);
+#endif
     // The cycle is s -> t (entering arc), the tree path t .. join, then join .. s.
     int32_t a = s, b = t;
     while (a != b) {
@@ -402,9 +419,12 @@ class TransportSimplex {
     }
     depth_[q] = depth_[p] + 1;
     pi_[q] += shift;
+    mag_[q] = mag_[p] + std::fabs(cij);
+    const double grow = std::fabs(shift);
     walk_below(q, [&](int32_t x) {
       depth_[x] = depth_[parent_[x]] + 1;
       pi_[x] += shift;
+      mag_[x] += grow;
     });
   }
 };

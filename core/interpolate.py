@@ -1,0 +1,340 @@
+"""Displacement interpolation of sampled functions (Bonneel et al. 2011, section 3).
+
+    di = DisplacementInterpolation(samples_f, values_f, samples_g, values_g,
+                                   manifold="euclidean", neighbor=10, bands=1)
+    h = di.evaluate(0.5, query_points)      # h_t at any points, cheap after the fit
+    p = di.particles(0.5)                   # advected particle centres, widths, masses
+
+Pipeline: split into bands (the lowest one is blended linearly), split each band into
+positive and negative parts, fit each part with non-negative Gaussian RBFs (Eq. 2), pair
+the RBFs of f and g by exact optimal transport (cost d^p between centres), split particles
+along the plan and advect them along geodesics (Eq. 3).
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import sparse
+
+from . import transport
+from .manifold import make_manifold
+from .progress import check_cancel, report
+
+
+@dataclass
+class RBFFit:
+    """f(x) ~ sum_i weights[i] * G_sigma[i](d(centers[i], x)) with unit-mass kernels."""
+    centers: np.ndarray
+    sigma: np.ndarray
+    weights: np.ndarray
+    residual: float          # ||A w - f||_2 / ||f||_2 at the samples
+
+    @property
+    def total(self):
+        return float(self.weights.sum())
+
+
+@dataclass
+class Particles:
+    centers: np.ndarray
+    sigma: np.ndarray
+    mass: np.ndarray         # signed contributions are given by `sign`
+    sign: np.ndarray         # +1 for positive parts, -1 for negative parts
+    band: np.ndarray         # band index (0 is the finest)
+
+
+def _pairs_within(manifold, a_pts, b_pts, radius):
+    """All pairs (i, k) with d(a_i, b_k) <= radius, as (i, k, geodesic distance)."""
+    ta = manifold.tree(a_pts)
+    tb = manifold.tree(b_pts)
+    rec = ta.sparse_distance_matrix(tb, max_distance=float(manifold.search_radius(radius)), output_type="ndarray")
+    i, k = rec["i"].astype(np.intp), rec["j"].astype(np.intp)
+    d = manifold.distance(a_pts[i], b_pts[k]) if manifold.name == "sphere" else rec["v"]
+    return i, k, d
+
+
+def kernel_values(manifold, centers, sigma, points, cutoff):
+    """Sparse matrix K[k, i] = G_sigma_i(d(centers_i, points_k)), truncated at cutoff * sigma_i.
+    Centres are grouped by width so a few wide kernels do not widen every search."""
+    dim = centers.shape[1]
+    norm = manifold.kernel_normalization(sigma, dim)
+    rows, cols, vals = [], [], []
+    groups = np.floor(np.log2(sigma / sigma.min() + 1e-300) * 2).astype(int)
+    for g in np.unique(groups):
+        idx = np.flatnonzero(groups == g)
+        i, k, d = _pairs_within(manifold, centers[idx], points, cutoff * sigma[idx].max())
+        gi = idx[i]
+        keep = d <= cutoff * sigma[gi]
+        gi, k, d = gi[keep], k[keep], d[keep]
+        rows.append(k)
+        cols.append(gi)
+        vals.append(norm[gi] * np.exp(-0.5 * (d / sigma[gi]) ** 2))
+    return sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(points.shape[0], centers.shape[0]))
+
+
+def neighbor_widths(manifold, points, neighbor):
+    """sigma_i = distance from x_i to its N-th nearest neighbour (paper, section 3.1)."""
+    n = points.shape[0]
+    if n < 2:
+        raise ValueError("an RBF fit needs at least two samples")
+    k = min(neighbor, n - 1)
+    dist, idx = manifold.tree(points).query(manifold.tree_coords(points), k=k + 1)
+    sigma = manifold.distance(points, points[idx[:, k]])
+    positive = sigma[sigma > 0]
+    if positive.size == 0:
+        raise ValueError("all samples are at the same location")
+    return np.where(sigma > 0, sigma, positive.min())
+
+
+def nonnegative_least_squares(A, f, target=1e-3, max_iter=3000, x0=None):
+    """min ||A w - f||_2 subject to w >= 0 for a sparse A, by accelerated projected gradient
+    (FISTA with adaptive restart). Stops once ||A w - f|| <= target * ||f|| or at max_iter."""
+    At = A.T.tocsr()
+    # Lipschitz constant of the gradient: ||A||_2^2 by power iteration (with a safety margin).
+    v = np.random.default_rng(0).random(A.shape[1])
+    for _ in range(30):
+        v = At @ (A @ v)
+        v /= np.linalg.norm(v)
+    lip = 1.05 * float(np.linalg.norm(A @ v)) ** 2
+    w = np.maximum(x0, 0.0) if x0 is not None else np.zeros(A.shape[1])
+    z, tk = w.copy(), 1.0
+    norm_f = float(np.linalg.norm(f))
+    best_w, best_r = w, np.inf
+    for it in range(max_iter):
+        r = A @ z - f
+        w_new = np.maximum(z - (At @ r) / lip, 0.0)
+        t_new = 0.5 * (1.0 + np.sqrt(1.0 + 4.0 * tk * tk))
+        step = w_new - w
+        if np.dot(z - w_new, step) > 0:  # restart momentum when it points uphill
+            t_new, z = 1.0, w_new.copy()
+        else:
+            z = w_new + ((tk - 1.0) / t_new) * step
+        w, tk = w_new, t_new
+        if it % 10 == 0:
+            res = float(np.linalg.norm(A @ w - f))
+            if res < best_r:
+                best_w, best_r = w, res
+            if res <= target * norm_f:
+                break
+    res = float(np.linalg.norm(A @ w - f))
+    return (w, res) if res <= best_r else (best_w, best_r)
+
+
+def fit_rbf(manifold, points, values, neighbor=10, cutoff=4.0, sigma=None, target=1e-3, max_iter=3000):
+    """Non-negative least squares fit of Gaussian RBFs centred at the samples (Eq. 2), on a
+    truncated (sparse) kernel matrix."""
+    values = np.asarray(values, float)
+    if (values < 0).any():
+        raise ValueError("fit_rbf needs non-negative values (split signed functions first)")
+    if sigma is None:
+        sigma = neighbor_widths(manifold, points, neighbor)
+    norm_f = float(np.linalg.norm(values))
+    if norm_f == 0:
+        return RBFFit(points, sigma, np.zeros(points.shape[0]), 0.0)
+    A = kernel_values(manifold, points, sigma, points, cutoff).tocsr()
+    # Unknowns scaled to unit kernel peaks keep the problem well scaled; the start is the
+    # samples' values themselves divided by each kernel's local overlap (a partition of unity).
+    peak = manifold.kernel_normalization(sigma, points.shape[1])
+    As = (A @ sparse.diags(1.0 / peak)).tocsr()
+    overlap = As @ np.ones(As.shape[1])
+    x0 = values / np.maximum(overlap, 1e-300)
+    ws, _ = nonnegative_least_squares(As, values, target=target, max_iter=max_iter, x0=x0)
+    w = ws / peak
+    residual = float(np.linalg.norm(A @ w - values) / norm_f)
+    return RBFFit(points, sigma, w, residual)
+
+
+def gaussian_smooth(manifold, points, values, scale):
+    """Normalised Gaussian convolution of scattered samples (a low-pass filter)."""
+    K = kernel_values(manifold, points, np.full(points.shape[0], scale), points, 3.0)
+    return (K @ values) / np.maximum(K @ np.ones(points.shape[0]), 1e-300)
+
+
+def split_bands(manifold, points, values, bands, scale):
+    """Band-pass split: values = sum(result); result[0] finest, result[-1] the low-pass."""
+    out, current = [], np.asarray(values, float)
+    for b in range(bands - 1):
+        low = gaussian_smooth(manifold, points, current, scale * 2.0 ** b)
+        out.append(current - low)
+        current = low
+    out.append(current)
+    return out
+
+
+@dataclass
+class _Pair:
+    """One non-negative part of one band, fitted on both sides and paired by transport."""
+    fit_f: RBFFit
+    fit_g: RBFFit
+    sign: float
+    band: int
+    linear: bool                      # blend instead of transport (lowest band, or one side empty)
+    source: np.ndarray = field(default=None)
+    target: np.ndarray = field(default=None)
+    mass: np.ndarray = field(default=None)
+
+
+class DisplacementInterpolation:
+    """Fit and solve once; then evaluate h_t for any t in [0, 1] cheaply."""
+
+    def __init__(self, samples_f, values_f, samples_g, values_g, *, manifold="euclidean", neighbor=10,
+                 bands=1, periods=None, band_scale=None, p=2, cutoff=4.0, method="rbf",
+                 progress=None, cancel=None):
+        self.manifold = make_manifold(manifold, periods)
+        self.method = method
+        xf = self._points(samples_f, "samples_f")
+        xg = self._points(samples_g, "samples_g")
+        vf = np.asarray(values_f, float).reshape(-1)
+        vg = np.asarray(values_g, float).reshape(-1)
+        for name, x, v in (("values_f", xf, vf), ("values_g", xg, vg)):
+            if v.shape[0] != x.shape[0]:
+                raise ValueError(f"{name} has {v.shape[0]} values for {x.shape[0]} samples")
+            if not np.isfinite(v).all():
+                raise ValueError(f"{name} has non-finite values")
+        if xf.shape[1] != xg.shape[1]:
+            raise ValueError(f"samples_f and samples_g differ in dimension: {xf.shape[1]} and {xg.shape[1]}")
+        if not 1 <= int(bands) <= 8:
+            raise ValueError(f"bands must be between 1 and 8, got {bands}")
+        if not 1 <= int(neighbor) <= 64:
+            raise ValueError(f"neighbor must be between 1 and 64, got {neighbor}")
+        self.samples_f, self.values_f, self.samples_g, self.values_g = xf, vf, xg, vg
+        self.p = p
+        if method == "inverse_cdf":
+            self._setup_cdf()
+            return
+        if method != "rbf":
+            raise ValueError(f"method must be 'rbf' or 'inverse_cdf', got {method!r}")
+        sig_f = neighbor_widths(self.manifold, xf, neighbor)
+        sig_g = neighbor_widths(self.manifold, xg, neighbor)
+        if band_scale is None:
+            band_scale = 4.0 * float(np.median(np.concatenate([sig_f, sig_g])))
+        self.band_scale = band_scale
+        bf = split_bands(self.manifold, xf, vf, bands, band_scale)
+        bg = split_bands(self.manifold, xg, vg, bands, band_scale)
+        self.pairs = []
+        steps = 2 * bands
+        for band in range(bands):
+            lowest = bands > 1 and band == bands - 1
+            for sign in (1.0, -1.0):
+                check_cancel(cancel, "displacement interpolation")
+                report(progress, "rbf fit", (2 * band + (sign < 0)) / steps, f"band {band}, {'+' if sign > 0 else '-'} part")
+                pf = np.maximum(sign * bf[band], 0.0)
+                pg = np.maximum(sign * bg[band], 0.0)
+                if not pf.any() and not pg.any():
+                    continue
+                ff = fit_rbf(self.manifold, xf, pf, neighbor, cutoff, sig_f)
+                fg = fit_rbf(self.manifold, xg, pg, neighbor, cutoff, sig_g)
+                linear = lowest or ff.total == 0 or fg.total == 0
+                pair = _Pair(ff, fg, sign, band, linear)
+                if not linear:
+                    a = ff.weights / ff.total
+                    b = fg.weights / fg.total
+                    res = transport.solve(a, b, ff.centers, fg.centers, mass_rtol=1e-6, cancel=cancel,
+                                          progress=progress, **self.manifold.transport_args(p))
+                    pair.source, pair.target, pair.mass = res.source, res.target, res.mass
+                self.pairs.append(pair)
+        report(progress, "rbf fit", 1.0, "done")
+
+    def _points(self, pts, name):
+        arr = np.asarray(pts, float)
+        if arr.ndim == 1:
+            arr = arr[:, None]
+        if arr.ndim != 2 or arr.shape[0] < 2 or not np.isfinite(arr).all():
+            raise ValueError(f"{name} must be a finite (n, d) array with n >= 2, got shape {np.shape(pts)}")
+        return arr
+
+    @property
+    def fit_residuals(self):
+        return [(p.band, p.sign, p.fit_f.residual, p.fit_g.residual) for p in self.pairs]
+
+    def particles(self, t):
+        """Advected particles at time t: centres gamma(t), sigma^2 interpolated linearly,
+        masses s_h * w (Eq. 3). Blended parts keep their place and scale their mass."""
+        self._check_t(t)
+        if self.method != "rbf":
+            raise ValueError("particles() needs method='rbf'")
+        cs, ss, ms, sg, bd = [], [], [], [], []
+        for pr in self.pairs:
+            if pr.linear:
+                for fit, scale in ((pr.fit_f, 1.0 - t), (pr.fit_g, t)):
+                    keep = fit.weights > 0
+                    cs.append(fit.centers[keep])
+                    ss.append(fit.sigma[keep])
+                    ms.append(scale * fit.weights[keep])
+                    sg.append(np.full(keep.sum(), pr.sign))
+                    bd.append(np.full(keep.sum(), pr.band))
+                continue
+            s_h = (1.0 - t) * pr.fit_f.total + t * pr.fit_g.total
+            x0 = pr.fit_f.centers[pr.source]
+            x1 = pr.fit_g.centers[pr.target]
+            cs.append(self.manifold.geodesic(x0, x1, t))
+            ss.append(np.sqrt((1.0 - t) * pr.fit_f.sigma[pr.source] ** 2 + t * pr.fit_g.sigma[pr.target] ** 2))
+            ms.append(s_h * pr.mass)
+            sg.append(np.full(pr.mass.shape[0], pr.sign))
+            bd.append(np.full(pr.mass.shape[0], pr.band))
+        dim = self.samples_f.shape[1]
+        if not cs:
+            return Particles(np.zeros((0, dim)), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, int))
+        return Particles(np.concatenate(cs), np.concatenate(ss), np.concatenate(ms), np.concatenate(sg),
+                         np.concatenate(bd).astype(int))
+
+    def evaluate(self, t, points, cutoff=7.0, chunk=4000):
+        """h_t at the query points (kernels truncated at cutoff * sigma, KD-tree search)."""
+        self._check_t(t)
+        q = self._points(points, "points") if np.ndim(points) > 1 or np.size(points) > 1 else np.atleast_2d(points)
+        if self.method == "inverse_cdf":
+            return self._evaluate_cdf(t, q[:, 0])
+        part = self.particles(t)
+        out = np.zeros(q.shape[0])
+        live = np.flatnonzero(part.mass > 0)
+        for lo in range(0, live.size, chunk):
+            idx = live[lo:lo + chunk]
+            K = kernel_values(self.manifold, part.centers[idx], part.sigma[idx], q, cutoff)
+            out += K @ (part.mass[idx] * part.sign[idx])
+        return out
+
+    @staticmethod
+    def _check_t(t):
+        if not (np.isfinite(t) and 0.0 <= t <= 1.0):
+            raise ValueError(f"t must be in [0, 1], got {t!r}")
+
+    # --- 1D special case (section 3.5): closed-form inverse-CDF interpolation -----------
+    def _setup_cdf(self):
+        if self.samples_f.shape[1] != 1 or self.samples_g.shape[1] != 1:
+            raise ValueError("method='inverse_cdf' is for 1-D densities")
+        for name, v in (("values_f", self.values_f), ("values_g", self.values_g)):
+            if (v < 0).any() or not v.any():
+                raise ValueError(f"{name} must be a non-negative density with positive mass")
+        self._cdf = [_Quantile(self.samples_f[:, 0], self.values_f), _Quantile(self.samples_g[:, 0], self.values_g)]
+
+    def _evaluate_cdf(self, t, x):
+        qf, qg = self._cdf
+        return inverse_cdf_density(qf, qg, t, x)
+
+
+class _Quantile:
+    """Piecewise-linear density on a sorted grid: its total and quantile function."""
+
+    def __init__(self, x, f):
+        order = np.argsort(x)
+        self.x, self.f = x[order], f[order]
+        seg = 0.5 * (self.f[1:] + self.f[:-1]) * np.diff(self.x)
+        self.cdf = np.concatenate([[0.0], np.cumsum(seg)])
+        self.total = float(self.cdf[-1])
+
+    def quantile(self, u):
+        # Exact inverse of the piecewise-quadratic CDF is not needed at this resolution:
+        # the CDF is sampled finely enough (u grid of 20001) for linear inversion.
+        return np.interp(u * self.total, self.cdf, self.x)
+
+
+def inverse_cdf_density(q0, q1, t, x, levels=20001):
+    """F_t^{-1} = (1-t) F_0^{-1} + t F_1^{-1}; returns s_h * dF_t/dx at x."""
+    u = np.linspace(0.0, 1.0, levels)
+    qt = (1.0 - t) * q0.quantile(u) + t * q1.quantile(u)
+    qt = np.maximum.accumulate(qt)
+    # Density of the pushforward: du/dx along the interpolated quantile function.
+    mid = 0.5 * (qt[1:] + qt[:-1])
+    dens = np.diff(u) / np.maximum(np.diff(qt), 1e-300)
+    s_h = (1.0 - t) * q0.total + t * q1.total
+    return s_h * np.interp(x, mid, dens, left=0.0, right=0.0)
