@@ -159,12 +159,27 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
         if lim is not None and not lim > 0:
             raise TransportInputError(f"{name} must be > 0 or None, got {lim!r}")
 
+    # For |x - y|^2 the optimal plan depends only on <x_i, y_j>: translating and uniformly
+    # scaling y leaves it unchanged. Matching y's mean and spread to x's makes each
+    # source's cheapest targets good candidates even when one set is a moved copy of the
+    # other. Duals are mapped back exactly to the original cost below.
+    align = None
+    if metric == "euclidean" and p == 2 and sa > 0 and sb > 0:
+        mx, my = (a @ x) / sa, (b @ y) / sb
+        vx = float(a @ ((x - mx) ** 2).sum(1)) / sa
+        vy = float(b @ ((y - my) ** 2).sum(1)) / sb
+        s = np.sqrt(vx / vy) if vx > 0 and vy > 0 else 1.0
+        align = (mx, my, s)
+        y_solve = np.ascontiguousarray(s * (y - my) + mx)
+    else:
+        y_solve = y
+
     control = _native.Control()
     outcome = {}
 
     def work():
         try:
-            outcome["value"] = _native.solve(a, b, metric, x, y, c, periods_arr, p, max_iterations or 0,
+            outcome["value"] = _native.solve(a, b, metric, x, y_solve, c, periods_arr, p, max_iterations or 0,
                                              max_seconds or 0.0, threads, shortlist, tolerance, control)
         except BaseException as exc:  # re-raised in the caller's thread
             outcome["error"] = exc
@@ -193,7 +208,17 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
         raise SolverLimitReached(
             f"transport solve stopped on its {status.replace('_', ' ')} after {out['iterations']} pivots "
             f"(max_iterations={max_iterations}, max_seconds={max_seconds}) before reaching the optimum")
-    return TransportResult(out["source"], out["target"], out["mass"], out["cost"], out["u"], out["v"],
+    u, v, total = out["u"], out["v"], out["cost"]
+    if align is not None:
+        mx, my, s = align
+        # |x-y|^2 = |x-y'|^2 / s + alpha_i + beta_j for y' = s (y - my) + mx.
+        xx, yy, ya = (x ** 2).sum(1), (y ** 2).sum(1), (y_solve ** 2).sum(1)
+        alpha = xx * (1.0 - 1.0 / s) - 2.0 * (x @ my) + 2.0 * (x @ mx) / s
+        beta = yy - ya / s
+        u, v = u / s + alpha, v / s + beta
+        d = x[out["source"]] - y[out["target"]]
+        total = float(np.sum(out["mass"] * (d * d).sum(1)))
+    return TransportResult(out["source"], out["target"], out["mass"], total, u, v,
                            status, out["iterations"], out["rounds"])
 
 

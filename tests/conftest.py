@@ -25,7 +25,9 @@ def check_certificate(res, C, a, b, rtol=1e-9):
     col = np.bincount(res.target, weights=res.mass, minlength=m)
     assert np.abs(row - a).max() <= 1e-12 * total
     assert np.abs(col - b).max() <= 1e-12 * total
-    scale = np.abs(C) + np.abs(res.u)[:, None] + np.abs(res.v)[None, :]
+    # Rounding allowance: relative to the magnitudes in each constraint, plus a floor of
+    # 1e-13 of the largest cost (the duals of |x-y|^2 are sums of terms of that size).
+    scale = np.abs(C) + np.abs(res.u)[:, None] + np.abs(res.v)[None, :] + 1e-4 * np.abs(C).max()
     slack = C - res.u[:, None] - res.v[None, :]
     assert (slack >= -rtol * scale).all(), f"dual infeasible by {slack.min()}"
     on_plan = slack[res.source, res.target]
