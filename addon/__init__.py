@@ -1,9 +1,16 @@
 """Blender side: operators, panels, properties and keyframing over ``core``."""
+import bpy
+
+from . import operators, panels, props
 
 
 def register():
-    pass
+    props.register()
+    for cls in operators.CLASSES + panels.CLASSES:
+        bpy.utils.register_class(cls)
 
 
 def unregister():
-    pass
+    for cls in reversed(operators.CLASSES + panels.CLASSES):
+        bpy.utils.unregister_class(cls)
+    props.unregister()

@@ -1,0 +1,45 @@
+"""Scene settings shown in the panels (operators also take them as arguments)."""
+import bpy
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, IntProperty, PointerProperty,
+                       StringProperty)
+
+LIGHT_MODES = [
+    ("luminance", "Luminance", "Transport by luminance; each lamp keeps and blends its colour"),
+    ("per_channel", "Per Channel", "R, G and B transported separately (the paper); pure-colour lamps"),
+]
+
+
+class DI_EnvmapKey(bpy.types.PropertyGroup):
+    filepath: StringProperty(name="Map", subtype="FILE_PATH", description="Equirectangular .exr or .hdr map")
+    frame: IntProperty(name="Frame", default=1, description="Frame at which the lighting equals this map")
+
+
+class DI_Settings(bpy.types.PropertyGroup):
+    envmaps: CollectionProperty(type=DI_EnvmapKey)
+    light_count: IntProperty(name="Lights", default=64, min=1, max=5000,
+                             description="Lights per map (per channel in Per Channel mode)")
+    light_mode: EnumProperty(name="Mode", items=LIGHT_MODES, default="luminance")
+    set_world: BoolProperty(name="Camera Sees Maps", default=True,
+                            description="World shows the cross-faded maps to the camera; lamps do the lighting")
+    stipple_image_a: StringProperty(name="Image A", subtype="FILE_PATH")
+    stipple_image_b: StringProperty(name="Image B", subtype="FILE_PATH")
+    stipple_count: IntProperty(name="Stipples", default=4000, min=1, max=100000)
+    stipple_iterations: IntProperty(name="Lloyd Iterations", default=30, min=0, max=500)
+    seed: IntProperty(name="Seed", default=0, min=0)
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=100)
+
+
+CLASSES = (DI_EnvmapKey, DI_Settings)
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.di_settings = PointerProperty(type=DI_Settings)
+
+
+def unregister():
+    del bpy.types.Scene.di_settings
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)
