@@ -105,7 +105,7 @@ def _load_hdr(path):
             p += 4 * w
     e = out[..., 3].astype(np.int32)
     scale = np.where(e > 0, np.ldexp(1.0, e - 136), 0.0)
-    img = out[..., :3].astype(np.float64) * scale[..., None]
+    img = (out[..., :3].astype(np.float64) + 0.5) * scale[..., None]  # Radiance decodes mantissa centres
     if res[0] == b"+Y":
         img = img[::-1]
     return img.astype(np.float32)

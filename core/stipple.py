@@ -1,0 +1,175 @@
+"""Stipple images and collision-free warps between them (paper section 5.5).
+
+Positions are in image pixel units: x to the right, y down, pixel (r, c) covers
+[c, c+1) x [r, r+1). ``stipple`` is weighted Voronoi stippling (Secord 2002); ``pair`` is
+the exact optimal assignment under squared Euclidean cost, so paired stipples move on
+straight lines and never meet (the paths of an optimal quadratic plan do not collide).
+"""
+import numpy as np
+from scipy.spatial import cKDTree
+
+from . import transport
+from .progress import check_cancel, report
+
+
+class StippleError(ValueError):
+    """Bad image or parameters; the message names the value."""
+
+
+def density(image, *, gamma=1.0, contrast=1.0, invert=False):
+    """Stipple density from an image: darkness of its luminance (dark = dense), shaped by
+    gamma and contrast; an alpha channel masks (transparent = no stipples)."""
+    img = np.asarray(image, float)
+    if img.ndim == 3 and img.shape[2] in (1, 2, 3, 4):
+        alpha = img[..., 3] if img.shape[2] == 4 else (img[..., 1] if img.shape[2] == 2 else None)
+        grey = img[..., :3] @ np.array([0.2126, 0.7152, 0.0722]) if img.shape[2] >= 3 else img[..., 0]
+    elif img.ndim == 2:
+        grey, alpha = img, None
+    else:
+        raise StippleError(f"expected a 2-D greyscale or (H, W, 3/4) image, got shape {img.shape}")
+    if not np.isfinite(grey).all():
+        raise StippleError("image has non-finite pixels")
+    scale = max(float(grey.max()), 1.0) if grey.max() > 1.0 else 1.0  # 8-bit images
+    dark = 1.0 - np.clip(grey / scale, 0.0, 1.0)
+    if invert:
+        dark = 1.0 - dark
+    dark = np.clip(0.5 + contrast * (dark - 0.5), 0.0, 1.0) ** gamma
+    if alpha is not None:
+        dark = dark * np.clip(alpha / (alpha.max() if alpha.max() > 1 else 1.0), 0.0, 1.0)
+    if not (dark > 0).any():
+        raise StippleError("the image is blank: no dark pixels to place stipples on")
+    return dark
+
+
+def stipple(image, count, *, iterations=30, seed=0, tolerance=0.01, supersample=1, gamma=1.0,
+            contrast=1.0, invert=False, energies=None, progress=None, cancel=None):
+    """Weighted Voronoi stippling: ``count`` points (count, 2) in pixel units, deterministic
+    for a seed. Lloyd iterations move each point to the density-weighted centroid of its
+    Voronoi cell (computed over pixel centres with a KD-tree) until the mean move is below
+    ``tolerance`` pixels or ``iterations`` is reached. If ``energies`` is a list, the Lloyd
+    energy (sum of density x squared distance to the owning point) of each iteration is
+    appended to it."""
+    if not (isinstance(count, (int, np.integer)) and 1 <= count <= 1_000_000):
+        raise StippleError(f"count must be an integer from 1 to 1,000,000, got {count!r}")
+    rho = density(image, gamma=gamma, contrast=contrast, invert=invert)
+    h, w = rho.shape
+    s = int(supersample)
+    ys, xs = np.mgrid[0:h * s, 0:w * s]
+    px = np.column_stack([(xs.ravel() + 0.5) / s, (ys.ravel() + 0.5) / s])
+    weight = np.repeat(np.repeat(rho, s, axis=0), s, axis=1).ravel()
+    keep = weight > 0
+    px, weight = px[keep], weight[keep]
+    rng = np.random.default_rng(seed)
+    # Initial points: rejection sampling from the density (a pixel by weight, then jitter).
+    cdf = np.cumsum(weight)
+    pick = np.searchsorted(cdf, rng.random(count) * cdf[-1])
+    pts = px[np.minimum(pick, len(px) - 1)] + (rng.random((count, 2)) - 0.5) / s
+    for it in range(iterations):
+        check_cancel(cancel, "stippling")
+        dist, owner = cKDTree(pts).query(px, workers=-1)
+        if energies is not None:
+            energies.append(float(np.sum(weight * dist ** 2)))
+        mass = np.bincount(owner, weights=weight, minlength=count)
+        cx = np.bincount(owner, weights=weight * px[:, 0], minlength=count)
+        cy = np.bincount(owner, weights=weight * px[:, 1], minlength=count)
+        has = mass > 0
+        new = pts.copy()
+        new[has, 0] = cx[has] / mass[has]
+        new[has, 1] = cy[has] / mass[has]
+        move = float(np.mean(np.linalg.norm(new - pts, axis=1)))
+        pts = new
+        report(progress, "stippling", (it + 1) / max(iterations, 1), f"iteration {it + 1}, mean move {move:.3g} px")
+        if move < tolerance:
+            break
+    return pts
+
+
+def pair(points_a, points_b, *, progress=None, cancel=None):
+    """Exact optimal assignment for equal counts: ``points_b[perm[i]]`` is the partner of
+    ``points_a[i]`` (minimal total squared distance, hence collision-free straight paths).
+    For unequal counts resample one side first (see ``resample``)."""
+    a = np.asarray(points_a, float)
+    b = np.asarray(points_b, float)
+    if a.shape != b.shape:
+        raise StippleError(f"pair needs equal counts: {a.shape[0]} and {b.shape[0]} stipples; "
+                           "resample one side to the other's count first")
+    return transport.assign(a, b, progress=progress, cancel=cancel).perm
+
+
+def resample(points, count, seed=0):
+    """Repeat or drop points to reach ``count`` (deterministic): used for unequal counts."""
+    pts = np.asarray(points, float)
+    rng = np.random.default_rng(seed)
+    if count <= len(pts):
+        return pts[np.sort(rng.choice(len(pts), count, replace=False))]
+    extra = rng.choice(len(pts), count - len(pts), replace=True)
+    return np.concatenate([pts, pts[extra]])
+
+
+def greedy_pair(points_a, points_b, seed=0):
+    """The baseline the paper compares against: each stipple in random order takes its
+    nearest still-free partner."""
+    a = np.asarray(points_a, float)
+    b = np.asarray(points_b, float)
+    n = len(a)
+    tree = cKDTree(b)
+    free = np.ones(n, bool)
+    perm = np.full(n, -1, np.intp)
+    order = np.random.default_rng(seed).permutation(n)
+    for i in order:
+        k = 8
+        while True:
+            _, idx = tree.query(a[i], k=min(k, n))
+            idx = np.atleast_1d(idx)
+            ok = idx[free[idx]]
+            if ok.size:
+                perm[i] = ok[0]
+                free[ok[0]] = False
+                break
+            if k >= n:
+                raise RuntimeError("greedy pairing ran out of partners")
+            k *= 4
+    return perm
+
+
+def kinetic_energy(points_a, points_b_paired):
+    """Sum of squared path lengths (constant speed over t in [0, 1])."""
+    d = np.asarray(points_b_paired, float) - np.asarray(points_a, float)
+    return float(np.sum(d * d))
+
+
+def _closest_approach(a, da, i, j):
+    r0 = a[i] - a[j]
+    dv = da[i] - da[j]
+    vv = np.sum(dv * dv, axis=1)
+    t = np.where(vv > 0, np.clip(-np.sum(r0 * dv, axis=1) / np.where(vv > 0, vv, 1.0), 0.0, 1.0), 0.0)
+    return np.linalg.norm(r0 + t[:, None] * dv, axis=1), t
+
+
+def min_separation(points_a, points_b_paired, *, radius=None, slices=32):
+    """Exact minimum distance between any two stipples over t in [0, 1] when every stipple
+    moves on its straight line. With ``radius``, also counts the pairs that come closer than
+    it (collisions). Returns (min_distance, collisions).
+
+    Pruned with KD-trees at ``slices`` times: a pair can only come closer than a bound U if,
+    at the nearest slice, it is within U + (max relative speed) * dt / 2."""
+    a = np.asarray(points_a, float)
+    b = np.asarray(points_b_paired, float)
+    if len(a) < 2:
+        return float("inf"), 0
+    da = b - a
+    vmax = 2.0 * float(np.max(np.linalg.norm(da, axis=1)))
+    times = np.linspace(0.0, 1.0, slices + 1)
+    upper = min(float(cKDTree(a + t * da).query(a + t * da, k=2)[0][:, 1].min()) for t in times[::max(slices // 4, 1)])
+    bound = max(upper, radius or 0.0)
+    reach = bound + vmax * 0.5 / slices
+    pairs = set()
+    for t in times:
+        found = cKDTree(a + t * da).query_pairs(reach, output_type="ndarray")
+        pairs.update(map(tuple, found))
+    if not pairs:
+        return upper, 0
+    ij = np.array(sorted(pairs))
+    dist, _ = _closest_approach(a, da, ij[:, 0], ij[:, 1])
+    collisions = int(np.sum(dist < radius)) if radius is not None else 0
+    return float(min(dist.min(), upper)), collisions

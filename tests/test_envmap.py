@@ -1,0 +1,147 @@
+"""Environment maps -> lights: mapping convention, energy, irradiance, motion, sequences."""
+import os
+
+import numpy as np
+import pytest
+
+from displacement_interpolation.core import envmap as em
+from displacement_interpolation.core.manifold import Sphere
+
+bpy = pytest.importorskip("bpy")
+WORLD = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
+
+
+def sun_map(direction, h=128, strength=5000.0, sky=0.2, radius_deg=2.0):
+    """A synthetic sky: dim uniform sky plus a sun disc around `direction` (Blender frame)."""
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    dirs = em.pixel_directions(h, 2 * h)
+    img = np.full((h, 2 * h, 3), sky)
+    img[(dirs @ d) > np.cos(np.radians(radius_deg))] = strength
+    return img
+
+
+def dominant(lights, within_deg=10.0):
+    """Power-weighted direction of the lights near the brightest one (the sun's cluster:
+    median cut splits a bright disc into several lights)."""
+    power = lights.rgb_power @ em.LUMA
+    top = lights.directions[np.argmax(power)]
+    near = lights.directions @ top > np.cos(np.radians(within_deg))
+    d = power[near] @ lights.directions[near]
+    return d / np.linalg.norm(d)
+
+
+def from_az_el(az, el):
+    az, el = np.radians(az), np.radians(el)
+    return np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+
+
+def test_uv_convention_matches_blender():
+    # Blender's equirectangular mapping: u = 0.5 - atan2(y, x) / 2pi, v = 0.5 + asin(z) / pi.
+    d = em.pixel_directions(64, 128)
+    u, v = em.direction_to_uv(d)
+    rows, cols = np.mgrid[0:64, 0:128]
+    assert np.allclose(u, (cols + 0.5) / 128)
+    assert np.allclose(v, 1 - (rows + 0.5) / 64)
+    assert np.isclose(em.pixel_solid_angles(64, 128).sum() * 128, 4 * np.pi)
+
+
+def test_brightest_light_points_at_the_sun():
+    for az, el in [(30, 40), (-120, 10), (200, 65)]:
+        sun = from_az_el(az, el)
+        lights = em.extract_lights(sun_map(sun), 64)
+        assert np.degrees(np.arccos(np.clip(dominant(lights) @ sun, -1, 1))) < 1.0
+
+
+@pytest.mark.parametrize("name", ["sunrise", "sunset", "city", "forest"])
+@pytest.mark.parametrize("mode", ["luminance", "per_channel"])
+def test_lights_carry_all_energy_and_irradiance(name, mode):
+    img = em.load(os.path.join(WORLD, name + ".exr"))
+    assert img.shape == (512, 1024, 3)
+    lights = em.extract_lights(img, 300 if mode == "luminance" else 100, mode)
+    total = em.map_energy(img)
+    assert np.allclose(lights.total_power(), total, rtol=1e-6)
+    assert em.irradiance_error(img, lights) <= 0.02
+
+
+def test_sun_moves_on_the_geodesic_not_a_crossfade():
+    s0, s1 = from_az_el(0, 30), from_az_el(60, 30)
+    a = em.extract_lights(sun_map(s0), 64)
+    b = em.extract_lights(sun_map(s1), 64)
+    paths = em.interpolate_lights(a, b)
+    mid = paths.at(0.5)
+    expected = Sphere().geodesic(s0[None], s1[None], 0.5)[0]
+    assert np.degrees(np.arccos(np.clip(dominant(mid) @ expected, -1, 1))) < 2.0
+    # The sun's full power arrives there, not half of it.
+    near = mid.directions @ expected > np.cos(np.radians(10))
+    sun_power = (dominant_power := (mid.rgb_power @ em.LUMA)[near].sum())
+    assert sun_power > 0.9 * (a.rgb_power @ em.LUMA)[a.directions @ s0 > np.cos(np.radians(10))].sum()
+    # A cross-fade instead has two half-strength suns at the ends and nothing in between.
+    fade_dirs = np.concatenate([a.directions, b.directions])
+    fade_power = np.concatenate([0.5 * a.rgb_power, 0.5 * b.rgb_power]) @ em.LUMA
+    near_mid = np.degrees(np.arccos(np.clip(fade_dirs @ expected, -1, 1))) < 10
+    assert fade_power[near_mid].sum() < 0.01 * dominant_power
+    assert fade_power.max() < 0.6 * max((a.rgb_power @ em.LUMA).max(), (b.rgb_power @ em.LUMA).max())
+
+
+def test_energy_is_linear_in_t_and_sequences_are_continuous():
+    maps = [sun_map(from_az_el(az, el)) for az, el in [(-80, 5), (0, 50), (80, 5)]]
+    sets = [em.extract_lights(m * (k + 1), 32) for k, m in enumerate(maps)]
+    paths = em.interpolate_sequence(sets)
+    totals = [s.total_power() @ em.LUMA for s in sets]
+    for t in np.linspace(0, 2, 9):
+        k = min(int(t), 1)
+        s = t - k
+        expect = (1 - s) * totals[k] + s * totals[k + 1]
+        assert (paths.at(t).rgb_power @ em.LUMA).sum() == pytest.approx(expect, rel=1e-6)
+    # Every lamp exists at every key: the key sets are reproduced exactly.
+    for k, s in enumerate(sets):
+        assert np.allclose(paths.at(float(k)).total_power(), s.total_power(), rtol=1e-6)
+
+
+def test_lamp_rotation_keys_give_exact_great_circles(rng):
+    d = rng.normal(size=(3, 40, 3))
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    d[1, 0] = d[0, 0]    # a lamp that stays put
+    d[2, 1] = -d[1, 1]   # an antipodal jump
+    pivots, axes, angles = em.sun_rotation_keys(d)
+    for k in range(2):
+        for s in (0.0, 0.25, 0.6, 1.0):
+            got = em.sun_direction_from_keys(pivots[k], axes[k], (1 - s) * angles[k] + s * angles[k + 1])
+            assert np.abs(got - Sphere().geodesic(d[k], d[k + 1], s)).max() < 1e-12
+
+
+def test_hdr_reader_roundtrip(tmp_path):
+    """A Radiance file written here (flat RGBE) reads back to within RGBE precision."""
+    rng = np.random.default_rng(3)
+    img = rng.random((8, 16, 3)) * 100
+    m = img.max(axis=-1)
+    e = np.ceil(np.log2(np.maximum(m, 1e-30))).astype(int)
+    mant = np.clip(np.floor(img / np.ldexp(1.0, e - 8)[..., None]), 0, 255)
+    rgbe = np.concatenate([mant, (e + 128)[..., None]], axis=-1).astype(np.uint8)
+    path = tmp_path / "t.hdr"
+    path.write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 8 +X 16\n" + rgbe.tobytes())
+    back = em.load(path)
+    assert back.shape == (8, 16, 3)
+    step = np.ldexp(1.0, e - 8)[..., None]  # one mantissa unit of each pixel
+    assert (np.abs(back - img) <= step).all()
+
+
+def test_bad_maps_name_the_problem(tmp_path):
+    with pytest.raises(em.EnvmapError, match="not found"):
+        em.load(tmp_path / "missing.exr")
+    bad = tmp_path / "corrupt.exr"
+    bad.write_bytes(b"not an exr at all")
+    with pytest.raises(em.EnvmapError, match="corrupt.exr"):
+        em.load(bad)
+    with pytest.raises(em.EnvmapError, match="2:1, this one is 100x100"):
+        em.extract_lights(np.ones((100, 100, 3)), 10)
+    with pytest.raises(em.EnvmapError, match="black"):
+        em.extract_lights(np.zeros((16, 32, 3)), 10)
+    with pytest.raises(em.EnvmapError, match="count must be"):
+        em.extract_lights(np.ones((16, 32, 3)), 0)
+    img = np.ones((16, 32, 3))
+    img[0, 0, 0] = np.nan
+    with pytest.raises(em.EnvmapError, match="1 pixels are NaN"):
+        em.validate(img, clean=False)
+    cleaned, warnings = em.validate(img)
+    assert cleaned[0, 0, 0] == 0 and "1 NaN" in warnings[0]

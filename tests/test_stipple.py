@@ -1,0 +1,78 @@
+"""Stippling, optimal pairing and the collision-free property."""
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial import cKDTree
+
+from displacement_interpolation.core import stipple as st
+
+
+def shapes(n=256):
+    yy, xx = np.mgrid[0:n, 0:n]
+    a = np.ones((n, n))
+    a[((xx - 0.35 * n) ** 2 + (yy - 0.5 * n) ** 2) < (0.25 * n) ** 2] = 0.1
+    a[((xx - 0.7 * n) ** 2 + (yy - 0.3 * n) ** 2) < (0.12 * n) ** 2] = 0.5
+    b = np.ones((n, n))
+    b[(abs(xx - 0.6 * n) < 0.3 * n) & (abs(yy - 0.6 * n) < 0.15 * n)] = 0.2
+    b[(abs(xx - 0.3 * n) < 0.08 * n) & (abs(yy - 0.2 * n) < 0.15 * n)] = 0.0
+    return a, b
+
+
+def test_stipples_count_inside_denser_where_darker_and_deterministic():
+    a, _ = shapes()
+    energies = []
+    pts = st.stipple(a, 2000, iterations=15, seed=4, energies=energies)
+    assert pts.shape == (2000, 2)
+    assert (pts >= 0).all() and (pts[:, 0] <= 256).all() and (pts[:, 1] <= 256).all()
+    # Local counts follow the density: correlate counts per 16x16 cell with mean darkness.
+    cells = np.zeros((16, 16))
+    np.add.at(cells, (np.minimum(pts[:, 1] // 16, 15).astype(int), np.minimum(pts[:, 0] // 16, 15).astype(int)), 1)
+    dark = st.density(a).reshape(16, 16, 16, 16).mean(axis=(1, 3))
+    assert np.corrcoef(cells.ravel(), dark.ravel())[0, 1] > 0.9
+    # Lloyd's energy never increases.
+    assert all(e1 <= e0 * (1 + 1e-9) for e0, e1 in zip(energies, energies[1:]))
+    assert energies[-1] < energies[0]
+    assert np.array_equal(pts, st.stipple(a, 2000, iterations=15, seed=4))
+    assert not np.array_equal(pts, st.stipple(a, 2000, iterations=15, seed=5))
+
+
+def test_pairing_is_optimal_and_collision_free_greedy_is_not():
+    a, b = shapes()
+    pa = st.stipple(a, 1500, iterations=10, seed=1)
+    pb = st.stipple(b, 1500, iterations=10, seed=2)
+    perm = st.pair(pa, pb)
+    C = ((pa[:, None] - pb[None]) ** 2).sum(-1)
+    r, c = linear_sum_assignment(C)
+    assert C[np.arange(1500), perm].sum() == pytest.approx(C[r, c].sum(), rel=1e-9)
+    sep, hits = st.min_separation(pa, pb[perm], radius=0.5)
+    assert sep > 0 and hits == 0
+    greedy = st.greedy_pair(pa, pb)
+    gsep, ghits = st.min_separation(pa, pb[greedy], radius=0.5)
+    assert ghits > 0
+    assert st.kinetic_energy(pa, pb[greedy]) / st.kinetic_energy(pa, pb[perm]) >= 1.5
+
+
+def test_min_separation_is_exact_against_brute_force(rng):
+    a = rng.random((60, 2)) * 10
+    b = rng.random((60, 2)) * 10
+    sep, _ = st.min_separation(a, b, radius=0.1)
+    t = np.linspace(0, 1, 20001)
+    best = np.inf
+    for i in range(60):
+        for j in range(i + 1, 60):
+            r = (a[i] - a[j])[None] + t[:, None] * ((b[i] - a[i]) - (b[j] - a[j]))[None]
+            best = min(best, np.linalg.norm(r, axis=1).min())
+    # Sampling t can only overestimate, by at most (relative speed) * dt / 2.
+    vmax = np.linalg.norm(b - a, axis=1).max() * 2
+    assert best - vmax / 20000 / 2 - 1e-12 <= sep <= best + 1e-12
+
+
+def test_bad_stipple_inputs():
+    with pytest.raises(st.StippleError, match="blank"):
+        st.stipple(np.ones((32, 32)), 10)
+    with pytest.raises(st.StippleError, match="count must be"):
+        st.stipple(np.zeros((32, 32)), 0)
+    with pytest.raises(st.StippleError, match="equal counts: 3 and 4"):
+        st.pair(np.zeros((3, 2)), np.zeros((4, 2)))
+    with pytest.raises(st.StippleError, match="expected a 2-D"):
+        st.density(np.zeros((2, 2, 2, 2)))
