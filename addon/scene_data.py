@@ -1,5 +1,7 @@
 """Bookkeeping for what this add-on owns: everything it creates is tagged, and only
 tagged data is ever replaced or removed (the user's own objects are never touched)."""
+import re
+
 import bpy
 
 OWNER_KEY = "displacement_interpolation"
@@ -7,6 +9,8 @@ OWNER_KEY = "displacement_interpolation"
 
 def tag(id_data, role):
     id_data[OWNER_KEY] = role
+    # The name it gets back after a rebuild (without Blender's ".001" for a taken name).
+    id_data[OWNER_KEY + "_name"] = re.sub(r"\.\d{3}$", "", id_data.name)
     return id_data
 
 
@@ -49,7 +53,7 @@ def find_owned_collection(scene, role):
 def replace_collection(scene, role, build):
     """Build a new owned collection with `build(coll)`; only when that succeeds, link it and
     remove the previous one of the same role. A failure leaves the scene as it was."""
-    coll = new_collection(scene, build.__name__, role)
+    coll = new_collection(scene, getattr(build, "collection_name", build.__name__), role)
     try:
         build(coll)
     except BaseException:
@@ -59,4 +63,9 @@ def replace_collection(scene, role, build):
     if old is not None:
         remove_collection_tree(old)
     scene.collection.children.link(coll)
+    # The rebuilt data was created while the old names were taken: give them back.
+    for idb in [coll, *coll.objects, *(o.data for o in coll.objects if o.data is not None)]:
+        want = idb.get(OWNER_KEY + "_name")
+        if want and idb.name != want:
+            idb.name = want
     return coll

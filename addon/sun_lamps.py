@@ -56,7 +56,6 @@ def _build(scene, paths, frames, name):
         pivot_q, axes, angles = envmap.sun_rotation_keys(paths.directions)
 
     def lamps(coll):
-        coll.name = name
         seg_frames = frames[:-1] if frames else None
         for l in range(paths.lamps):
             label = f"DI Sun {l:04d}"
@@ -91,7 +90,7 @@ def _build(scene, paths, frames, name):
                 if idb.animation_data and idb.animation_data.action:
                     scene_data.tag(idb.animation_data.action, ROLE_LAMPS)
 
-    lamps.__name__ = name
+    lamps.collection_name = name
     return scene_data.replace_collection(scene, ROLE_LAMPS, lamps)
 
 

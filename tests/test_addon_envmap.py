@@ -1,0 +1,85 @@
+"""The environment-map operators inside bpy: lamps, keys, exact directions, nothing lost."""
+import os
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import displacement_interpolation as di  # noqa: E402
+from displacement_interpolation.addon import scene_data, sun_lamps  # noqa: E402
+from displacement_interpolation.core import envmap as em  # noqa: E402
+
+WORLD = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
+MAPS = [os.path.join(WORLD, "sunrise.exr"), os.path.join(WORLD, "sunset.exr")]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def addon():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    di.register()
+    yield
+    di.unregister()
+
+
+def run_animate(frames=(1, 41), count=32, maps=MAPS):
+    items = [{"name": str(k), "filepath": p, "frame": f} for k, (p, f) in enumerate(zip(maps, frames))]
+    return bpy.ops.di.animate_envmaps(maps=items, count=count)
+
+
+def datablock_names():
+    return {attr: sorted(x.name for x in getattr(bpy.data, attr))
+            for attr in ("objects", "lights", "collections", "actions", "worlds", "meshes")}
+
+
+def test_animated_lamps_follow_core_geodesics_exactly():
+    scene = bpy.context.scene
+    user = bpy.data.objects.new("User Cube", bpy.data.meshes.new("User Mesh"))
+    scene.collection.objects.link(user)
+    assert run_animate() == {"FINISHED"}
+    coll = scene_data.find_owned_collection(scene, sun_lamps.ROLE_LAMPS)
+    lamps = sorted((o for o in coll.objects if o.type == "LIGHT"), key=lambda o: o.name)
+    sets = [em.extract_lights(sun_lamps.read_map(p)[1], 32) for p in MAPS]
+    paths = em.interpolate_lights(*sets)
+    assert len(lamps) == paths.lamps
+    fc = lamps[0].animation_data.action
+    assert lamps[0].rotation_mode == "AXIS_ANGLE" and fc is not None
+    totals = [s.total_power() @ em.LUMA for s in sets]
+    for frame in (1, 7, 20, 33, 41):
+        scene.frame_set(frame)
+        t = (frame - 1) / 40
+        want = paths.at(t)
+        got = np.array([np.array(o.matrix_world.to_3x3().col[2]) for o in lamps])
+        err = np.degrees(np.arctan2(np.linalg.norm(np.cross(got, want.directions), axis=1),
+                                    np.sum(got * want.directions, axis=1)))
+        assert err.max() < 0.01, f"frame {frame}: {err.max()} degrees"
+        strength = sum(o.data.energy for o in lamps)
+        assert strength == pytest.approx((1 - t) * totals[0] + t * totals[1], rel=1e-5)
+    assert scene.world is not None and scene_data.owned(scene.world)
+    assert "User Cube" in bpy.data.objects and user.users_collection[0] == scene.collection
+
+
+def test_rerun_replaces_only_own_collection_and_failure_changes_nothing():
+    scene = bpy.context.scene
+    run_animate()
+    before = datablock_names()
+    assert run_animate() == {"FINISHED"}
+    after = datablock_names()
+    assert after["objects"] == before["objects"] and after["collections"] == before["collections"]
+    snapshot = datablock_names()
+    with pytest.raises(RuntimeError, match="not found"):
+        run_animate(maps=[MAPS[0], "/nonexistent/map.exr"])
+    assert datablock_names()["objects"] == snapshot["objects"]
+    assert datablock_names()["collections"] == snapshot["collections"]
+    with pytest.raises(RuntimeError, match="share a frame"):
+        run_animate(frames=(5, 5))
+
+
+def test_static_lamps_carry_the_map_energy():
+    path = MAPS[0]
+    assert bpy.ops.di.envmap_to_lights(filepath=path, count=50) == {"FINISHED"}
+    coll = scene_data.find_owned_collection(bpy.context.scene, sun_lamps.ROLE_LAMPS)
+    lamps = [o for o in coll.objects if o.type == "LIGHT"]
+    assert len(lamps) == 50
+    rgb = sum(np.array(o.data.color) * o.data.energy for o in lamps)
+    assert np.allclose(rgb, em.map_energy(sun_lamps.read_map(path)[1]), rtol=1e-5)

@@ -1,0 +1,125 @@
+"""Properties of displacement interpolation from the paper (section 3)."""
+import numpy as np
+import pytest
+
+from displacement_interpolation.core import transport
+from displacement_interpolation.core.interpolate import DisplacementInterpolation
+from displacement_interpolation.core.manifold import Sphere, Torus
+
+
+def gauss(x, mu, s):
+    return np.exp(-0.5 * ((x - mu) / s) ** 2)
+
+
+@pytest.fixture(scope="module")
+def two_bumps():
+    x = np.linspace(0, 1, 200)
+    f, g = gauss(x, 0.3, 0.04), 2.0 * gauss(x, 0.7, 0.06)
+    return x, f, g, DisplacementInterpolation(x, f, x, g, neighbor=10)
+
+
+def test_integral_interpolates_linearly(two_bumps):
+    x, f, g, di = two_bumps
+    q = np.linspace(-0.5, 1.5, 20001)
+    dx = q[1] - q[0]
+    ends = [di.evaluate(t, q).sum() * dx for t in (0.0, 1.0)]
+    for t in (0.25, 0.5, 0.8):
+        got = di.evaluate(t, q).sum() * dx
+        assert got == pytest.approx((1 - t) * ends[0] + t * ends[1], rel=1e-9)
+    # ... and the fits reproduce the inputs' integrals closely (RBF residual ~ 1e-3).
+    assert ends[0] == pytest.approx(np.trapezoid(f, x) if hasattr(np, "trapezoid") else np.trapz(f, x), rel=1e-2)
+
+
+def test_bump_translates_and_mean_moves_linearly(two_bumps):
+    x, f, g, di = two_bumps
+    q = np.linspace(0, 1, 2001)
+    means = []
+    for t in np.linspace(0, 1, 5):
+        h = di.evaluate(t, q)
+        means.append((h * q).sum() / h.sum())
+        peaks = np.flatnonzero((h[1:-1] > h[:-2]) & (h[1:-1] > h[2:]) & (h[1:-1] > 0.05 * h.max()))
+        assert len(peaks) == 1, f"t={t}: displacement interpolation keeps one bump"
+        assert q[peaks[0] + 1] == pytest.approx(0.3 + 0.4 * t, abs=0.01)
+    assert np.allclose(np.diff(means), np.diff(means)[0], atol=1e-3)
+    blend = 0.5 * f + 0.5 * g
+    peaks = np.flatnonzero((blend[1:-1] > blend[:-2]) & (blend[1:-1] > blend[2:]))
+    assert len(peaks) == 2, "linear blending gives two bumps"
+
+
+def test_w2_is_interpolated(two_bumps):
+    _, _, _, di = two_bumps
+    p0, p1 = di.particles(0.0), di.particles(1.0)
+    w0, w1 = p0.mass / p0.mass.sum(), p1.mass / p1.mass.sum()
+    full = np.sqrt(transport.solve(w0, w1, p0.centers, p1.centers).cost)
+    for t in (0.3, 0.6):
+        pt = di.particles(t)
+        wt = pt.mass / pt.mass.sum()
+        assert np.sqrt(transport.solve(w0, wt, p0.centers, pt.centers).cost) == pytest.approx(t * full, rel=1e-6)
+        assert np.sqrt(transport.solve(wt, w1, pt.centers, p1.centers).cost) == pytest.approx((1 - t) * full, rel=1e-6)
+
+
+# The RBF route adds kernel width to the inverse-CDF result, so the bound is a few 1e-3.
+W2_1D_BOUND = 3e-3
+
+
+def test_1d_matches_inverse_cdf(two_bumps):
+    x, f, g, di = two_bumps
+    cdf = DisplacementInterpolation(x, f, x, g, method="inverse_cdf")
+    q = np.linspace(0, 1, 4001)
+    for t in (0.25, 0.5, 0.75):
+        a, b = di.evaluate(t, q), cdf.evaluate(t, q)
+        u = np.linspace(0.001, 0.999, 999)
+        qa = np.interp(u, np.cumsum(a) / a.sum(), q)
+        qb = np.interp(u, np.cumsum(b) / b.sum(), q)
+        assert np.sqrt(np.mean((qa - qb) ** 2)) <= W2_1D_BOUND * (q[-1] - q[0])
+
+
+def test_sphere_bump_follows_great_circle():
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(1500, 3))
+    pts /= np.linalg.norm(pts, axis=1, keepdims=True)
+    c0, c1 = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    f = np.exp(-Sphere().distance(pts, c0) ** 2 / (2 * 0.2 ** 2))
+    g = np.exp(-Sphere().distance(pts, c1) ** 2 / (2 * 0.2 ** 2))
+    di = DisplacementInterpolation(pts, f, pts, g, manifold="sphere", neighbor=8)
+    part = di.particles(0.5)
+    centre = part.mass @ part.centers
+    centre /= np.linalg.norm(centre)
+    mid = Sphere().geodesic(c0[None], c1[None], 0.5)[0]
+    assert np.degrees(np.arccos(centre @ mid)) < 3.0
+
+
+def test_torus_bump_moves_the_short_way():
+    x = np.linspace(0, 1, 200, endpoint=False)[:, None]
+    torus = Torus([1.0])
+    f = np.exp(-torus.distance(x, np.array([0.1])) ** 2 / (2 * 0.03 ** 2))
+    g = np.exp(-torus.distance(x, np.array([0.9])) ** 2 / (2 * 0.03 ** 2))
+    di = DisplacementInterpolation(x, f, x, g, manifold="torus", periods=[1.0], neighbor=6)
+    h = di.evaluate(0.5, x)
+    peak = float(x[np.argmax(h), 0])
+    assert min(peak, 1 - peak) < 0.02, f"peak at {peak}: should cross the border at 0/1"
+    assert h[np.abs(x[:, 0] - 0.5) < 0.1].max() < 1e-3 * h.max()
+
+
+def test_rbf_fit_residual_2d():
+    g = np.linspace(0, 1, 60)
+    X, Y = np.meshgrid(g, g)
+    pts = np.column_stack([X.ravel(), Y.ravel()])
+    f = gauss(X, 0.3, 0.08).ravel() * gauss(Y, 0.4, 0.05).ravel()
+    gg = gauss(X, 0.7, 0.06).ravel() * gauss(Y, 0.6, 0.06).ravel()
+    di = DisplacementInterpolation(pts, f, pts, gg, neighbor=10)
+    for _, _, rf, rg in di.fit_residuals:
+        assert rf <= 0.01 and rg <= 0.01
+    h = di.evaluate(0.5, pts).reshape(60, 60)
+    r, c = np.unravel_index(np.argmax(h), h.shape)
+    assert g[c] == pytest.approx(0.5, abs=0.04) and g[r] == pytest.approx(0.5, abs=0.04)
+
+
+def test_bad_interpolation_inputs():
+    x = np.linspace(0, 1, 10)
+    with pytest.raises(ValueError, match="values_f has 9 values for 10 samples"):
+        DisplacementInterpolation(x, np.ones(9), x, np.ones(10))
+    with pytest.raises(ValueError, match="t must be in"):
+        DisplacementInterpolation(x, np.ones(10), x, np.ones(10)).evaluate(1.5, x)
+    with pytest.raises(ValueError, match="manifold must be"):
+        DisplacementInterpolation(x, np.ones(10), x, np.ones(10), manifold="hyperbolic")
