@@ -39,4 +39,24 @@ class DI_PT_envmap_world(bpy.types.Panel):
         draw_envmap(self.layout, context.scene)
 
 
-CLASSES = [DI_PT_envmap_view3d, DI_PT_envmap_world]
+class DI_PT_stipples_view3d(bpy.types.Panel):
+    bl_label = "Stipples"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Displacement"
+
+    def draw(self, context):
+        st = context.scene.di_settings
+        col = self.layout.column()
+        for name in ("stipple_image_a", "stipple_image_b", "stipple_count", "stipple_iterations", "seed",
+                     "frame_start", "frame_end"):
+            col.prop(st, name)
+        op = col.operator("di.image_to_stipples")
+        op.filepath, op.count, op.iterations, op.seed = st.stipple_image_a, st.stipple_count, st.stipple_iterations, st.seed
+        op = col.operator("di.animate_stipple_warp")
+        op.image_a, op.image_b = st.stipple_image_a, st.stipple_image_b
+        op.count, op.iterations, op.seed = st.stipple_count, st.stipple_iterations, st.seed
+        op.frame_start, op.frame_end = st.frame_start, st.frame_end
+
+
+CLASSES = [DI_PT_envmap_view3d, DI_PT_envmap_world, DI_PT_stipples_view3d]

@@ -1,0 +1,92 @@
+"""Stipple operators inside bpy: exact straight-line shape-key motion, attributes, renders."""
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import displacement_interpolation as di  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def images(tmp_path_factory):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    di.register()
+    d = tmp_path_factory.mktemp("img")
+    yy, xx = np.mgrid[0:96, 0:96]
+    shapes = {"a": ((xx - 48) ** 2 + (yy - 48) ** 2) < 30 ** 2, "b": (abs(xx - 30) < 20) & (abs(yy - 48) < 40),
+              "wide": np.zeros((96, 192), bool)}
+    paths = {}
+    for name, mask in shapes.items():
+        h, w = mask.shape
+        img = bpy.data.images.new(name, w, h)
+        px = np.ones((h, w, 4), np.float32)
+        px[mask[::-1], :3] = 0.1
+        img.pixels.foreach_set(px.ravel())
+        img.filepath_raw = str(d / f"{name}.png")
+        img.file_format = "PNG"
+        img.save()
+        paths[name] = str(d / f"{name}.png")
+    yield paths
+    di.unregister()
+
+
+def test_warp_moves_every_stipple_on_its_straight_line(images):
+    scene = bpy.context.scene
+    res = bpy.ops.di.animate_stipple_warp(image_a=images["a"], image_b=images["b"], count=600, iterations=8,
+                                          frame_start=1, frame_end=31)
+    assert res == {"FINISHED"}
+    ob = bpy.data.objects["DI Stipple Warp"]
+    key = ob.data.shape_keys
+    assert not key.use_relative and len(ob.data.vertices) == 600
+    src = np.array([v.co[:] for v in key.key_blocks[0].data])
+    dst = np.array([v.co[:] for v in key.key_blocks[1].data])
+    assert np.abs(src - dst).max() > 0.1
+    radius = np.empty(600, np.float32)
+    ob.data.attributes["radius"].data.foreach_get("value", radius)
+    assert (radius > 0).all()
+    for frame in (1, 4, 16, 23, 31):
+        scene.frame_set(frame)
+        me = ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+        co = np.empty(len(me.vertices) * 3, np.float32)
+        me.vertices.foreach_get("co", co)
+        t = (frame - 1) / 30
+        assert np.abs(co.reshape(-1, 3)[:600] - ((1 - t) * src + t * dst)).max() < 1e-5
+
+
+def test_rendered_frame_shows_dots(images, tmp_path):
+    scene = bpy.context.scene
+    bpy.ops.di.image_to_stipples(filepath=images["a"], count=400, iterations=5)
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = 2.2
+    cam.location = (0, 0, 4)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    world = bpy.data.worlds.new("W")
+    world.use_nodes = True
+    world.node_tree.nodes["Background"].inputs["Color"].default_value = (1, 1, 1, 1)
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 2.0
+    scene.world = world
+    scene.view_settings.view_transform = "Standard"
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = 4
+    scene.render.resolution_x = scene.render.resolution_y = 64
+    scene.render.filepath = str(tmp_path / "f.png")
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(str(tmp_path / "f.png"))
+    px = np.empty(64 * 64 * 4, np.float32)
+    img.pixels.foreach_get(px)
+    grey = px.reshape(64, 64, 4)[..., :3].mean(-1)
+    # Dark dots on a bright background, only inside the disc.
+    assert grey.max() > 0.9 and grey.min() < 0.6
+    centre, corner = grey[24:40, 24:40].mean(), grey[:8, :8].mean()
+    assert centre < corner - 0.1
+
+
+def test_bad_stipple_operator_inputs(images):
+    with pytest.raises(RuntimeError, match="differ in aspect"):
+        bpy.ops.di.animate_stipple_warp(image_a=images["a"], image_b=images["wide"], count=10)
+    with pytest.raises(RuntimeError, match="empty or reversed"):
+        bpy.ops.di.animate_stipple_warp(image_a=images["a"], image_b=images["b"], count=10, frame_start=5, frame_end=5)
+    with pytest.raises(RuntimeError, match="not found"):
+        bpy.ops.di.image_to_stipples(filepath="/nonexistent.png", count=10)
