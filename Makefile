@@ -10,6 +10,8 @@ WHEEL_STAMP := build/wheels/.stamp
 PYTEST_ARGS ?=
 
 .PHONY: help setup native test demo extension bench sanitize clean
+# The stamps are real results (a built venv), not intermediates make may delete.
+.PRECIOUS: .venv/%/.deps .venv/%/.installed
 
 help:
 	@echo "make test       set up both environments (bpy 4.5 / Python 3.11, bpy 5.3 / Python 3.13) and run the tests in each"
