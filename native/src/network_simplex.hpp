@@ -301,12 +301,12 @@ class TransportSimplex {
   }
 
   // One pass over all pairs (both cores). Each source keeps `ks` static candidates (its
-  // cheapest targets, chosen in the first pass) and `kd` dynamic ones: its arcs of least
+  // cheapest targets, chosen in the first pass) and `kd` = 32 dynamic ones: its arcs of least
   // reduced cost under the current duals. Returns the number of sources that still have a
   // violating arc (0 certifies optimality over all pairs), or -1 when cancelled.
   int64_t refresh_shortlist() {
     const int ks = std::max(1, std::min<int>(opt_.shortlist > 0 ? opt_.shortlist : 16, mt_));
-    const int kd = std::max(1, std::min<int>(8, mt_));
+    const int kd = std::max(1, std::min<int>(32, mt_));
     const int k = ks + kd;
     const bool first = cand_i_.empty();
     if (first) {
