@@ -1,0 +1,78 @@
+"""Real inputs: skies baked from Blender's own sky model (Nishita on 4.5, multiple scattering
+on 5.x) through an equirectangular camera, at known sun positions."""
+import math
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from displacement_interpolation.core import envmap as em  # noqa: E402
+from displacement_interpolation.core.manifold import Sphere  # noqa: E402
+
+
+def sun_direction(elevation, rotation):
+    az = math.pi / 2 - rotation  # Blender's sun_rotation r is azimuth 90 deg - r
+    return np.array([math.cos(elevation) * math.cos(az), math.cos(elevation) * math.sin(az), math.sin(elevation)])
+
+
+def bake_sky(direction, path):
+    d = direction / np.linalg.norm(direction)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = 16
+    scene.cycles.use_denoising = False
+    scene.render.resolution_x, scene.render.resolution_y = 256, 128
+    world = bpy.data.worlds.new("sky")
+    world.use_nodes = True
+    sky = world.node_tree.nodes.new("ShaderNodeTexSky")
+    sky.sky_type = "NISHITA" if bpy.app.version < (5, 0, 0) else "MULTIPLE_SCATTERING"
+    sky.sun_size = math.radians(4.0)  # a disc several pixels wide, so every bake samples it
+    sky.sun_elevation = math.asin(d[2])
+    sky.sun_rotation = math.pi / 2 - math.atan2(d[1], d[0])
+    world.node_tree.links.new(sky.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
+    scene.world = world
+    cam = bpy.data.objects.new("pano", bpy.data.cameras.new("pano"))
+    cam.data.type = "PANO"
+    cam.data.panorama_type = "EQUIRECTANGULAR"
+    cam.rotation_euler = (math.pi / 2, 0.0, -math.pi / 2)  # renders exactly Blender's world mapping
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.view_settings.view_transform = "Standard"
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    return em.load(path)
+
+
+def dominant(lights):
+    power = lights.rgb_power @ em.LUMA
+    top = lights.directions[np.argmax(power)]
+    near = lights.directions @ top > math.cos(math.radians(8))
+    d = power[near] @ lights.directions[near]
+    return d / np.linalg.norm(d)
+
+
+def angle_deg(a, b):
+    return math.degrees(math.atan2(np.linalg.norm(np.cross(a, b)), float(a @ b)))
+
+
+def test_baked_sky_sun_is_found_within_one_degree(tmp_path):
+    for k, (el, rot) in enumerate([(30, 40), (12, -100), (55, 170)]):
+        truth = sun_direction(math.radians(el), math.radians(rot))
+        lights = em.extract_lights(bake_sky(truth, tmp_path / f"s{k}.exr"), 64)
+        assert angle_deg(dominant(lights), truth) < 1.0
+
+
+def test_interpolated_sun_matches_a_held_out_sky(tmp_path):
+    """Keys at two sun positions 60 degrees apart; at t = 0.5 the lamps' sun must sit where a
+    sky baked at the in-between position (never given to the interpolation) has its sun."""
+    d0 = sun_direction(math.radians(20), math.radians(-30))
+    d1 = Sphere().geodesic(d0[None], sun_direction(math.radians(20), math.radians(60))[None], 1.0)[0]
+    held_out = Sphere().geodesic(d0[None], d1[None], 0.5)[0]
+    keys = [em.extract_lights(bake_sky(d, tmp_path / f"k{k}.exr"), 64) for k, d in enumerate((d0, d1))]
+    truth = dominant(em.extract_lights(bake_sky(held_out, tmp_path / "mid.exr"), 64))
+    mid = em.interpolate_lights(*keys).at(0.5)
+    assert angle_deg(dominant(mid), truth) <= 2.0
