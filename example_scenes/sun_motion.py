@@ -6,6 +6,9 @@
 Case 1: Blender's bundled CC0 maps sunrise.exr -> sunset.exr. For each rendered frame the
 sheet shows our moving lamps (top) and the linear cross-fade of the maps (bottom). Frame 1
 is also rendered lit by the map itself, and the mean difference to the lamps is printed.
+Case 2: a day of three skies baked from Blender's own sky model at known sun positions
+(morning, noon, evening); the sun of skies baked half-way between keys, never given to the
+interpolation, is compared with the lamps' sun there (printed in degrees).
 """
 import os
 import sys
@@ -81,6 +84,50 @@ def main():
     print(f"[sun_motion] frame 1, lamps vs the map's own light: mean |difference| {err:.4f} "
           f"({100 * err / max(ref, 1e-9):.1f} % of the mean pixel)")
     print(f"[sun_motion] wrote {out}/contact_sheet.png")
+    day_sequence(args, out)
+
+
+def sun(elevation_deg, azimuth_deg):
+    e, a = np.radians(elevation_deg), np.radians(azimuth_deg)
+    return np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+
+
+def dominant(lights):
+    from displacement_interpolation.core import envmap as em
+
+    power = lights.rgb_power @ em.LUMA
+    top = lights.directions[np.argmax(power)]
+    near = lights.directions @ top > np.cos(np.radians(8))
+    d = power[near] @ lights.directions[near]
+    return d / np.linalg.norm(d)
+
+
+def day_sequence(args, out):
+    from displacement_interpolation.addon import scene_data, sky_bake, sun_lamps
+    from displacement_interpolation.core import envmap as em
+    from displacement_interpolation.core.manifold import Sphere
+
+    scene = common.new_scene(args, camera_location=(9.0, -9.0, 6.5), look_at=(0, 0, 0.6))
+    build_set(scene)
+    keys = [sun(15, 150), sun(60, 90), sun(15, 30)]
+    frames = [1, 25, 49]
+    paths = [sky_bake.bake_sky(d, os.path.join(out, f"sky_key{k}.exr")) for k, d in enumerate(keys)]
+    res = bpy.ops.di.animate_envmaps(maps=[{"name": str(k), "filepath": p, "frame": f}
+                                           for k, (p, f) in enumerate(zip(paths, frames))], count=args.lights)
+    print(f"[sun_motion] day sequence {res}")
+    lights = [em.extract_lights(sun_lamps.read_map(p)[1], args.lights) for p in paths]
+    interp = em.interpolate_sequence(lights)
+    for k in range(2):
+        held = Sphere().geodesic(keys[k][None], keys[k + 1][None], 0.5)[0]
+        truth = dominant(em.extract_lights(em.load(sky_bake.bake_sky(held, os.path.join(out, f"sky_held{k}.exr"))), 64))
+        got = dominant(interp.at(k + 0.5))
+        err = np.degrees(np.arctan2(np.linalg.norm(np.cross(got, truth)), got @ truth))
+        print(f"[sun_motion] held-out sky at frame {(frames[k] + frames[k + 1]) // 2}: sun error {err:.2f} degrees")
+    scene.cycles.use_light_tree = False
+    row = [common.render_frame(scene, int(f), os.path.join(out, f"day_{f:04d}.png")) for f in (1, 13, 25, 37, 49)]
+    common.write_png(os.path.join(out, "day_sequence.png"), common.contact_sheet([row]))
+    assert scene_data.find_owned_collection(scene, sun_lamps.ROLE_LAMPS) is not None
+    print(f"[sun_motion] wrote {out}/day_sequence.png")
 
 
 if __name__ == "__main__":

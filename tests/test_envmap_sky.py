@@ -7,6 +7,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from displacement_interpolation.addon import sky_bake  # noqa: E402
 from displacement_interpolation.core import envmap as em  # noqa: E402
 from displacement_interpolation.core.manifold import Sphere  # noqa: E402
 
@@ -17,34 +18,8 @@ def sun_direction(elevation, rotation):
 
 
 def bake_sky(direction, path):
-    d = direction / np.linalg.norm(direction)
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    scene.cycles.samples = 16
-    scene.cycles.use_denoising = False
-    scene.render.resolution_x, scene.render.resolution_y = 256, 128
-    world = bpy.data.worlds.new("sky")
-    world.use_nodes = True
-    sky = world.node_tree.nodes.new("ShaderNodeTexSky")
-    sky.sky_type = "NISHITA" if bpy.app.version < (5, 0, 0) else "MULTIPLE_SCATTERING"
-    sky.sun_size = math.radians(4.0)  # a disc several pixels wide, so every bake samples it
-    sky.sun_elevation = math.asin(d[2])
-    sky.sun_rotation = math.pi / 2 - math.atan2(d[1], d[0])
-    world.node_tree.links.new(sky.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
-    scene.world = world
-    cam = bpy.data.objects.new("pano", bpy.data.cameras.new("pano"))
-    cam.data.type = "PANO"
-    cam.data.panorama_type = "EQUIRECTANGULAR"
-    cam.rotation_euler = (math.pi / 2, 0.0, -math.pi / 2)  # renders exactly Blender's world mapping
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    scene.view_settings.view_transform = "Standard"
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_depth = "32"
-    scene.render.filepath = str(path)
-    bpy.ops.render.render(write_still=True)
-    return em.load(path)
+    return em.load(sky_bake.bake_sky(direction, path))
 
 
 def dominant(lights):
