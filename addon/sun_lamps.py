@@ -35,7 +35,7 @@ def build_static_lamps(scene, lights, name="DI Sun Lamps"):
 
 
 def _strength_color(lights):
-    s, c = envmap._strength_and_color(lights)
+    s, c = envmap.strength_and_color(lights)
     return s[None], c[None]
 
 

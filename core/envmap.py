@@ -354,7 +354,7 @@ class LightPaths:
         return Lights(d, strength[:, None] * color, angle, self.channel.copy())
 
 
-def _strength_and_color(lights):
+def strength_and_color(lights):
     """Split rgb power into a scalar strength and a colour: luminance-normalised colour for
     full-colour lights, the channel's power and a unit primary for pure lights."""
     rgb = lights.rgb_power
@@ -397,7 +397,7 @@ def _subset(lights, channel):
 
 
 def _chain(sets, p, progress, cancel):
-    strengths, colors = zip(*(_strength_and_color(s) for s in sets))
+    strengths, colors = zip(*(strength_and_color(s) for s in sets))
     totals = [float(s.sum()) for s in strengths]
     # paths: list of index arrays per key, plus the fraction of mass each path carries.
     plans = []
