@@ -83,3 +83,23 @@ def test_static_lamps_carry_the_map_energy():
     assert len(lamps) == 50
     rgb = sum(np.array(o.data.color) * o.data.energy for o in lamps)
     assert np.allclose(rgb, em.map_energy(sun_lamps.read_map(path)[1]), rtol=1e-5)
+
+
+def test_panel_settings_drive_the_invoke_path():
+    """INVOKE_DEFAULT (what the panel button calls) reads the scene settings; without a window
+    (bpy module, --background) it runs synchronously."""
+    st = bpy.context.scene.di_settings
+    st.envmaps.clear()
+    for path, frame in zip(MAPS, (10, 30)):
+        item = st.envmaps.add()
+        item.filepath, item.frame = path, frame
+    st.light_count = 12
+    assert bpy.ops.di.animate_envmaps("INVOKE_DEFAULT") == {"FINISHED"}
+    coll = scene_data.find_owned_collection(bpy.context.scene, sun_lamps.ROLE_LAMPS)
+    lamps = [o for o in coll.objects if o.type == "LIGHT"]
+    sets = [em.extract_lights(sun_lamps.read_map(p)[1], 12) for p in MAPS]
+    assert len(lamps) == em.interpolate_lights(*sets).lamps
+    fc = lamps[0].animation_data.action
+    assert fc is not None
+    bpy.context.scene.frame_set(10)
+    assert sum(o.data.energy for o in lamps) == pytest.approx(sets[0].total_power() @ em.LUMA, rel=1e-5)
