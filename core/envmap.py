@@ -532,3 +532,13 @@ def sun_direction_from_keys(pivot, axis, angle):
     """The lamp's +Z in the world for a pivot quaternion, lamp axis and angle."""
     child = quat_from_axis_angle(axis, angle)
     return quat_rotate(quat_mul(pivot, child), np.broadcast_to(np.array([0.0, 0.0, 1.0]), axis.shape))
+
+
+def dominant_direction(lights, within_deg=8.0):
+    """The sun's direction: power-weighted mean of the lights near the brightest one (median
+    cut splits a bright disc into several lights)."""
+    power = lights.rgb_power @ LUMA
+    top = lights.directions[np.argmax(power)]
+    near = lights.directions @ top > np.cos(np.radians(within_deg))
+    d = power[near] @ lights.directions[near]
+    return d / np.linalg.norm(d)

@@ -92,16 +92,6 @@ def sun(elevation_deg, azimuth_deg):
     return np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
 
 
-def dominant(lights):
-    from displacement_interpolation.core import envmap as em
-
-    power = lights.rgb_power @ em.LUMA
-    top = lights.directions[np.argmax(power)]
-    near = lights.directions @ top > np.cos(np.radians(8))
-    d = power[near] @ lights.directions[near]
-    return d / np.linalg.norm(d)
-
-
 def day_sequence(args, out):
     from displacement_interpolation.addon import scene_data, sky_bake, sun_lamps
     from displacement_interpolation.core import envmap as em
@@ -119,8 +109,8 @@ def day_sequence(args, out):
     interp = em.interpolate_sequence(lights)
     for k in range(2):
         held = Sphere().geodesic(keys[k][None], keys[k + 1][None], 0.5)[0]
-        truth = dominant(em.extract_lights(em.load(sky_bake.bake_sky(held, os.path.join(out, f"sky_held{k}.exr"))), 64))
-        got = dominant(interp.at(k + 0.5))
+        truth = em.dominant_direction(em.extract_lights(em.load(sky_bake.bake_sky(held, os.path.join(out, f"sky_held{k}.exr"))), 64))
+        got = em.dominant_direction(interp.at(k + 0.5))
         err = np.degrees(np.arctan2(np.linalg.norm(np.cross(got, truth)), got @ truth))
         print(f"[sun_motion] held-out sky at frame {(frames[k] + frames[k + 1]) // 2}: sun error {err:.2f} degrees")
     scene.cycles.use_light_tree = False

@@ -20,14 +20,8 @@ def sun_map(direction, h=128, strength=5000.0, sky=0.2, radius_deg=2.0):
     return img
 
 
-def dominant(lights, within_deg=10.0):
-    """Power-weighted direction of the lights near the brightest one (the sun's cluster:
-    median cut splits a bright disc into several lights)."""
-    power = lights.rgb_power @ em.LUMA
-    top = lights.directions[np.argmax(power)]
-    near = lights.directions @ top > np.cos(np.radians(within_deg))
-    d = power[near] @ lights.directions[near]
-    return d / np.linalg.norm(d)
+def dominant(lights):
+    return em.dominant_direction(lights, within_deg=10.0)
 
 
 def from_az_el(az, el):

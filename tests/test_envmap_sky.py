@@ -22,12 +22,7 @@ def bake_sky(direction, path):
     return em.load(sky_bake.bake_sky(direction, path))
 
 
-def dominant(lights):
-    power = lights.rgb_power @ em.LUMA
-    top = lights.directions[np.argmax(power)]
-    near = lights.directions @ top > math.cos(math.radians(8))
-    d = power[near] @ lights.directions[near]
-    return d / np.linalg.norm(d)
+dominant = em.dominant_direction
 
 
 def angle_deg(a, b):
