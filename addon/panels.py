@@ -19,24 +19,25 @@ def draw_envmap(layout, scene):
     col.operator("di.animate_envmaps")
 
 
-class DI_PT_envmap_view3d(bpy.types.Panel):
+class EnvmapPanel:
+    """The same environment-map controls, shown in two places."""
+
+    def draw(self, context):
+        draw_envmap(self.layout, context.scene)
+
+
+class DI_PT_envmap_view3d(EnvmapPanel, bpy.types.Panel):
     bl_label = "Environment Maps"
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Displacement"
 
-    def draw(self, context):
-        draw_envmap(self.layout, context.scene)
 
-
-class DI_PT_envmap_world(bpy.types.Panel):
+class DI_PT_envmap_world(EnvmapPanel, bpy.types.Panel):
     bl_label = "Displacement Interpolation"
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
     bl_context = "world"
-
-    def draw(self, context):
-        draw_envmap(self.layout, context.scene)
 
 
 class DI_PT_stipples_view3d(bpy.types.Panel):

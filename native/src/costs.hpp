@@ -92,15 +92,13 @@ struct SphereCost {
   double operator()(int32_t i, int32_t j) const {
     const double* a = &xs[static_cast<size_t>(i) * dim];
     const double* b = &ys[static_cast<size_t>(j) * dim];
-    // atan2(|a x b|, a.b) is accurate near 0 and pi, unlike acos of the dot product.
-    double dot = 0.0, diff2 = 0.0, sum2 = 0.0;
+    // 2 atan2(|a - b|, |a + b|) is accurate near 0 and pi, unlike acos of the dot product.
+    double diff2 = 0.0, sum2 = 0.0;
     for (int d = 0; d < dim; ++d) {
-      dot += a[d] * b[d];
       const double m = a[d] - b[d], s = a[d] + b[d];
       diff2 += m * m;
       sum2 += s * s;
     }
-    (void)dot;
     const double angle = 2.0 * std::atan2(std::sqrt(diff2), std::sqrt(sum2));
     return power_p(angle, p);
   }

@@ -17,7 +17,6 @@
 #pragma once
 
 #include <algorithm>
-#include <cstdio>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -169,7 +168,6 @@ class TransportSimplex {
       if (v < ns_) emit(v, par - ns_, flow_[v]);
       else emit(par, v - ns_, flow_[v]);
     }
-    (void)0;
   }
   bool artificial_flow_left() const {
     for (int32_t v = 0; v < root_; ++v)
@@ -376,9 +374,6 @@ class TransportSimplex {
   void pivot(int32_t i, int32_t j, double cij) {
     const int32_t s = i, t = ns_ + j;
     const double r = cij - pi_[s] + pi_[t];
-#ifdef DI_DEBUG
-    if (iterations_ > 19970) fprintf(stderr, "pivot %d %d c=%.17g r=%.3g pu=%.17g pv=%.17g\n", i, j, cij, r, pi_[s], pi_[t]);
-#endif
     // The cycle is s -> t (entering arc), the tree path t .. join, then join .. s.
     int32_t a = s, b = t;
     while (a != b) {
