@@ -7,6 +7,7 @@ import numpy as np
 _c_double_p = ctypes.POINTER(ctypes.c_double)
 _c_int32_p = ctypes.POINTER(ctypes.c_int32)
 
+ABI_VERSION = 2
 METRIC_CODES = {"dense": 0, "euclidean": 1, "sphere": 2, "torus": 3}
 STATUS_NAMES = {0: "optimal", 1: "iteration_limit", 2: "time_limit", 3: "cancelled"}
 PHASE_NAMES = {0: "setup", 1: "shortlist", 2: "pivoting", 3: "full pricing", 4: "done"}
@@ -27,6 +28,7 @@ class _Request(ctypes.Structure):
         ("max_iterations", ctypes.c_int64), ("max_seconds", ctypes.c_double),
         ("threads", ctypes.c_int32), ("shortlist", ctypes.c_int32),
         ("tolerance", ctypes.c_double),
+        ("guide", _c_double_p),
     ]
 
 
@@ -62,8 +64,9 @@ def library():
         except OSError as exc:
             raise NativeUnavailable(f"cannot load the native solver {path}: {exc}") from exc
         lib.di_abi_version.restype = ctypes.c_int32
-        if lib.di_abi_version() != 1:
-            raise NativeUnavailable(f"native solver {path} has ABI {lib.di_abi_version()}, expected 1")
+        if lib.di_abi_version() != ABI_VERSION:
+            raise NativeUnavailable(
+                f"native solver {path} has ABI {lib.di_abi_version()}, expected {ABI_VERSION} (rebuild it with 'make native')")
         lib.di_control_new.restype = ctypes.c_void_p
         for name in ("di_control_free", "di_control_cancel"):
             getattr(lib, name).argtypes = [ctypes.c_void_p]
@@ -110,7 +113,7 @@ class Control:
 
 
 def solve(a, b, metric, x, y, cost, periods, p, max_iterations, max_seconds, threads, shortlist,
-          tolerance, control):
+          tolerance, control, guide=None):
     """Run one native solve on validated, C-contiguous float64 arrays. Returns a dict."""
     lib = library()
     n, m = a.shape[0], b.shape[0]
@@ -126,7 +129,7 @@ def solve(a, b, metric, x, y, cost, periods, p, max_iterations, max_seconds, thr
         n, m, _ptr(a, ctypes.c_double), _ptr(b, ctypes.c_double), METRIC_CODES[metric], dim,
         _ptr(x, ctypes.c_double), _ptr(y, ctypes.c_double), _ptr(cost, ctypes.c_double),
         _ptr(periods, ctypes.c_double), float(p), int(max_iterations), float(max_seconds),
-        int(threads), int(shortlist), float(tolerance))
+        int(threads), int(shortlist), float(tolerance), _ptr(guide, ctypes.c_double))
     res = _Result(_ptr(source, ctypes.c_int32), _ptr(target, ctypes.c_int32), _ptr(mass, ctypes.c_double),
                   _ptr(u, ctypes.c_double), _ptr(v, ctypes.c_double), 0, 0.0, 0, 0,
                   ctypes.cast(err, ctypes.c_char_p), len(err))

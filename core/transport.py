@@ -137,9 +137,70 @@ def _prepare(a, b, x, y, metric, p, periods, cost):
     return a, b, metric, x, y, None, periods_arr, p
 
 
+# Problems at least this large (both sides) first solve a clustered copy of themselves.
+MULTISCALE_MIN = 2000
+CLUSTER_SIZE = 8
+
+
+def kd_clusters(pts, size=CLUSTER_SIZE):
+    """Labels grouping points into k-d tree cells of size/2..size points (median splits)."""
+    n = pts.shape[0]
+    order = np.arange(n)
+    group = np.zeros(n, np.intp)          # cell of each position in `order`, non-decreasing
+    for _ in range(max(0, int(np.ceil(np.log2(n / size))))):
+        pos = pts[order]
+        starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]])
+        sizes = np.diff(np.r_[starts, n])
+        cell = np.repeat(np.arange(starts.size), sizes)
+        widest = np.argmax(np.maximum.reduceat(pos, starts, axis=0) - np.minimum.reduceat(pos, starts, axis=0), axis=1)
+        perm = np.lexsort((pos[np.arange(n), widest[cell]], cell))
+        order = order[perm]
+        rank = np.arange(n) - np.repeat(starts, sizes)
+        group = 2 * cell + (rank >= np.repeat(sizes // 2, sizes))
+    labels = np.empty(n, np.intp)
+    labels[order] = np.unique(group, return_inverse=True)[1]
+    return labels
+
+
+def _coarse_guide(a, b, x, y, metric, p, periods, progress, cancel):
+    """Target heights for the first candidate lists from the optimum of a clustered problem.
+
+    Each side is grouped into k-d cells of ~8 points; the cells' transport problem is solved
+    exactly (itself multiscale when large), and each fine target gets minus its cell's dual,
+    extrapolated to first order for |x-y|^2 (grad v(y) = 2 (y - T^-1(y))). This only picks
+    candidates; the fine solve and its certificate are unchanged.
+    """
+    def cells(pts, w):
+        emb = np.mod(pts, periods) if metric == "torus" else pts
+        labels = kd_clusters(emb)
+        count = labels.max() + 1
+        mass = np.bincount(labels, weights=w, minlength=count)
+        size = np.bincount(labels, minlength=count)
+        centre = np.stack([np.bincount(labels, weights=emb[:, d], minlength=count) for d in range(emb.shape[1])], 1)
+        centre /= size[:, None]
+        if metric == "sphere":
+            norm = np.linalg.norm(centre, axis=1, keepdims=True)
+            centre = np.where(norm > 1e-12, centre / np.maximum(norm, 1e-300), pts[np.unique(labels, return_index=True)[1]])
+        return labels, mass, centre
+
+    lx, ma, cx = cells(x, a)
+    ly, mb, cy = cells(y, b)
+    coarse = solve(ma, mb, cx, cy, metric="euclidean" if metric == "euclidean" else metric, p=p,
+                   periods=periods, mass_rtol=1.0, progress=progress, cancel=cancel)
+    guide = -coarse.v[ly]
+    if metric == "euclidean" and p == 2:
+        inflow = np.bincount(coarse.target, weights=coarse.mass, minlength=cy.shape[0])
+        back = np.stack([np.bincount(coarse.target, weights=coarse.mass * cx[coarse.source, d], minlength=cy.shape[0])
+                         for d in range(cx.shape[1])], 1)
+        pre = np.where(inflow[:, None] > 0, back / np.maximum(inflow, 1e-300)[:, None], cy)
+        grad = 2.0 * (cy - pre)
+        guide = guide - ((y - cy[ly]) * grad[ly]).sum(1)
+    return np.ascontiguousarray(guide)
+
+
 def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost=None,
           max_iterations=None, max_seconds=None, mass_rtol=1e-9, threads=0, shortlist=0,
-          tolerance=0.0, progress=None, cancel=None):
+          tolerance=0.0, multiscale=True, progress=None, cancel=None):
     """Exact optimal transport between masses ``a`` (at x) and ``b`` (at y).
 
     Ground cost: ``metric='sqeuclidean'`` |x-y|^2; ``'euclidean'`` |x-y|^p; ``'sphere'``
@@ -148,6 +209,9 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
     Totals of a and b must agree to ``mass_rtol`` (no silent rescaling).
     Raises SolverLimitReached on ``max_iterations``/``max_seconds`` and SolverCancelled
     when ``cancel.is_set()`` becomes true; never returns a non-optimal plan.
+    ``multiscale``: for point problems of at least MULTISCALE_MIN points per side, first
+    solve the problem between k-d cells of ~8 points and let its duals choose the first
+    candidate arcs (faster when the optimal map is far from the identity; same optimum).
     """
     a, b, metric, x, y, c, periods_arr, p = _prepare(a, b, x, y, metric, p, periods, cost)
     sa, sb = float(a.sum()), float(b.sum())
@@ -174,13 +238,17 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
     else:
         y_solve = y
 
+    guide = None
+    if multiscale and c is None and min(a.shape[0], b.shape[0]) >= MULTISCALE_MIN and sa > 0 and sb > 0:
+        guide = _coarse_guide(a, b, x, y_solve, metric, p, periods_arr, progress, cancel)
+
     control = _native.Control()
     outcome = {}
 
     def work():
         try:
             outcome["value"] = _native.solve(a, b, metric, x, y_solve, c, periods_arr, p, max_iterations or 0,
-                                             max_seconds or 0.0, threads, shortlist, tolerance, control)
+                                             max_seconds or 0.0, threads, shortlist, tolerance, control, guide)
         except BaseException as exc:  # re-raised in the caller's thread
             outcome["error"] = exc
 

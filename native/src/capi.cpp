@@ -34,6 +34,7 @@ struct di_request {
   double max_seconds;
   int32_t threads, shortlist;
   double tolerance;
+  const double* guide;  // m target heights choosing the first candidates, or null
 };
 
 struct di_result {
@@ -50,7 +51,7 @@ struct di_result {
   int32_t error_size;
 };
 
-DI_API int32_t di_abi_version() { return 1; }
+DI_API int32_t di_abi_version() { return 2; }
 
 DI_API void* di_control_new() { return new (std::nothrow) di::Control(); }
 DI_API void di_control_free(void* c) { delete static_cast<di::Control*>(c); }
@@ -76,6 +77,7 @@ int32_t run(Make make, const di_request* rq, di_result* out, di::Control* ctl) {
   opt.threads = rq->threads;
   opt.shortlist = rq->shortlist;
   if (rq->tolerance > 0) opt.tolerance = rq->tolerance;
+  opt.guide = rq->guide;
   di::Result r = di::solve_transport<Cost>(make, rq->n, rq->m, rq->a, rq->b, opt, ctl);
   out->iterations = r.iterations;
   out->rounds = r.rounds;
@@ -104,6 +106,9 @@ DI_API int32_t di_solve(const di_request* rq, di_result* out, void* control) {
     for (int32_t j = 0; j < rq->m; ++j)
       if (!(rq->b[j] >= 0) || !std::isfinite(rq->b[j])) throw di::InputError("target masses must be finite and >= 0");
     if (!(rq->p >= 1.0) || !std::isfinite(rq->p)) throw di::InputError("p must be finite and >= 1");
+    if (rq->guide)
+      for (int32_t j = 0; j < rq->m; ++j)
+        if (!std::isfinite(rq->guide[j])) throw di::InputError("guide heights must be finite");
     switch (rq->metric) {
       case DENSE: {
         if (!rq->cost) throw di::InputError("dense metric needs a cost matrix");

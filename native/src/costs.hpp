@@ -17,6 +17,7 @@ inline double power_p(double d, double p) {
 
 // A cost matrix supplied by the caller (row-major, original shape rows x cols).
 struct DenseCost {
+  static constexpr bool kPrunable = false;  // no geometry: pricing needs full passes
   const double* matrix;
   std::vector<int64_t> row_offset;  // active source -> matrix row start
   std::vector<int32_t> column;      // active target -> matrix column
@@ -39,6 +40,21 @@ struct DenseCost {
   }
 };
 
+// Squared distance from x to the box [lo, hi] per coordinate gap. Correctly rounded
+// subtraction and products are monotone, so for points inside the box this is <= the
+// squared distance computed the same way: the bound is exact in floating point.
+inline double box_gap2(const double* x, const double* lo, const double* hi, int dim) {
+  double s = 0.0;
+  for (int d = 0; d < dim; ++d) {
+    const double g = x[d] < lo[d] ? lo[d] - x[d] : (x[d] > hi[d] ? x[d] - hi[d] : 0.0);
+    s += g * g;
+  }
+  return s;
+}
+
+// A bound through sqrt/pow/asin may round up by an ulp or two; shave it so it stays a bound.
+inline double shaved(double bound) { return bound * (1.0 - 1e-9); }
+
 // Copies the active points so that the hot loops read contiguous memory.
 inline std::vector<double> gather_points(const double* pts, int dim, const std::vector<int32_t>& keep) {
   std::vector<double> out(keep.size() * static_cast<size_t>(dim));
@@ -50,6 +66,7 @@ inline std::vector<double> gather_points(const double* pts, int dim, const std::
 // |x - y|^p in R^dim. D > 0 fixes the dimension at compile time for the common cases.
 template <int D>
 struct EuclideanCost {
+  static constexpr bool kPrunable = true;
   std::vector<double> xs, ys;
   int dim;
   double p;
@@ -79,10 +96,20 @@ struct EuclideanCost {
     }
     return power_p(std::sqrt(s), p) * (1.0 + 1e-12);
   }
+  // Pruning interface: points embedded in R^embed_dim(), and a lower bound of the cost from
+  // source point x to any target inside the box [lo, hi].
+  int embed_dim() const { return D > 0 ? D : dim; }
+  const double* source_points() const { return xs.data(); }
+  const double* target_points() const { return ys.data(); }
+  double box_bound(const double* x, const double* lo, const double* hi) const {
+    const double s = box_gap2(x, lo, hi, D > 0 ? D : dim);
+    return p == 2.0 ? s : shaved(power_p(std::sqrt(s), p));
+  }
 };
 
 // Geodesic (great-circle) distance^p between unit vectors of R^dim (S^{dim-1}).
 struct SphereCost {
+  static constexpr bool kPrunable = true;
   std::vector<double> xs, ys;
   int dim;
   double p;
@@ -103,17 +130,37 @@ struct SphereCost {
     return power_p(angle, p);
   }
   double upper_bound() const { return power_p(M_PI, p) * (1.0 + 1e-12); }
+  // The chord |a - b| >= the box distance, and the angle 2 asin(chord / 2) grows with it.
+  int embed_dim() const { return dim; }
+  const double* source_points() const { return xs.data(); }
+  const double* target_points() const { return ys.data(); }
+  double box_bound(const double* x, const double* lo, const double* hi) const {
+    // Points pass validation with norms within 1e-6 of 1, which moves the atan2 angle of
+    // the cost by about that much relative: shave the bound by more.
+    const double chord = std::sqrt(box_gap2(x, lo, hi, dim));
+    return power_p(2.0 * std::asin(std::min(1.0, 0.5 * chord)), p) * (1.0 - 1e-5);
+  }
 };
 
 // Flat torus with the given periods: each coordinate difference wraps to the short way round.
 struct TorusCost {
+  static constexpr bool kPrunable = true;
   std::vector<double> xs, ys, periods;
   int dim;
   double p;
+  std::vector<double> xw, yw;  // coordinates wrapped into [0, period): the pruning embedding
   TorusCost(const double* x, const double* y, int dim_, const double* periods_, double p_,
             const std::vector<int32_t>& si, const std::vector<int32_t>& tj)
       : xs(gather_points(x, dim_, si)), ys(gather_points(y, dim_, tj)), periods(periods_, periods_ + dim_),
-        dim(dim_), p(p_) {}
+        dim(dim_), p(p_), xw(wrap(xs)), yw(wrap(ys)) {}
+  std::vector<double> wrap(std::vector<double> pts) const {
+    for (size_t k = 0; k < pts.size(); ++k) {
+      const double L = periods[k % dim];
+      double t = std::fmod(pts[k], L);
+      pts[k] = t < 0 ? t + L : t;
+    }
+    return pts;
+  }
   double operator()(int32_t i, int32_t j) const {
     const double* a = &xs[static_cast<size_t>(i) * dim];
     const double* b = &ys[static_cast<size_t>(j) * dim];
@@ -132,6 +179,22 @@ struct TorusCost {
     double s = 0.0;
     for (double L : periods) s += 0.25 * L * L;
     return power_p(std::sqrt(s), p) * (1.0 + 1e-12);
+  }
+  // Per coordinate, the way round the circle from x to the arc [lo, hi] (all in [0, L)).
+  int embed_dim() const { return dim; }
+  const double* source_points() const { return xw.data(); }
+  const double* target_points() const { return yw.data(); }
+  double box_bound(const double* x, const double* lo, const double* hi) const {
+    double s = 0.0;
+    for (int d = 0; d < dim; ++d) {
+      if (x[d] >= lo[d] && x[d] <= hi[d]) continue;
+      const double L = periods[d];
+      const double a = std::fabs(x[d] - lo[d]), b = std::fabs(x[d] - hi[d]);
+      // Wrapping moved coordinates by up to an ulp of L: keep the bound below the cost.
+      const double g = std::max(0.0, std::min(std::min(a, L - a), std::min(b, L - b)) - 1e-12 * L);
+      s += g * g;
+    }
+    return shaved(power_p(std::sqrt(s), p));
   }
 };
 

@@ -8,9 +8,12 @@
 //    updates, ratio tests and degeneracy decisions are exact integer arithmetic.
 //  * Arcs are never stored. Pricing scans a shortlist (the k cheapest targets of every
 //    source under the current duals, cost cached) with block search; when the shortlist
-//    has no eligible arc, a full pass over all n*m pairs (both cores) refreshes it.
-//    The solve ends only when a full pass finds no violation: the optimum is certified
-//    over all pairs, not just the shortlist.
+//    has no eligible arc, a pricing pass over all n*m pairs (both cores) refreshes it.
+//    For geometric costs that pass is a branch-and-bound search in a k-d tree over the
+//    targets (cost lower bound to a box + least target potential in it), which skips
+//    whole regions that provably hold no better arc; for dense costs it is a plain scan.
+//    The solve ends only when such a pass finds no violating pair: the optimum is
+//    certified over all pairs, not just the shortlist.
 //  * The initial basis is a star on an artificial root (source->root cost 0,
 //    root->target cost M > max cost), so it starts strongly feasible; the leaving-arc
 //    rule keeps it strongly feasible, which rules out cycling on degenerate pivots.
@@ -26,6 +29,8 @@
 #include <string>
 #include <thread>
 #include <vector>
+
+#include "kdtree.hpp"
 
 namespace di {
 
@@ -44,7 +49,8 @@ struct Options {
   double max_seconds = 0.0;    // 0: no limit
   int threads = 0;             // 0: all hardware threads
   int shortlist = 0;           // candidates per source; 0: automatic
-  double tolerance = 1e-13;    // eligible: c - u - v < -tolerance * (|c| + magnitudes summed into u, v)
+  const double* guide = nullptr;  // optional per-target heights (e.g. -v of a coarse solve)
+  double tolerance = 1e-14;    // eligible: c - u - v < -tolerance * (|c| + noise bounds of u and v)
 };
 
 struct Result {
@@ -110,12 +116,38 @@ void parallel_rows(int32_t count, int threads, Body body) {
   for (auto& th : pool) th.join();
 }
 
+// The k entries of least key offered so far (k is small; replacements are rare).
+struct TopK {
+  int k, size = 0, worst = 0;
+  std::vector<double> key, cost;
+  std::vector<int32_t> idx;
+  explicit TopK(int k_) : k(k_), key(k_), cost(k_), idx(k_) {}
+  void clear() { size = 0, worst = 0; }
+  double threshold() const { return size < k ? std::numeric_limits<double>::infinity() : key[worst]; }
+  void offer(double kv, double c, int32_t j) {
+    if (size < k) {
+      key[size] = kv, cost[size] = c, idx[size] = j;
+      if (++size == k) find_worst();
+    } else if (kv < key[worst]) {
+      key[worst] = kv, cost[worst] = c, idx[worst] = j;
+      find_worst();
+    }
+  }
+  void find_worst() { worst = static_cast<int>(std::max_element(key.begin(), key.begin() + size) - key.begin()); }
+  void write(int32_t* out_j, double* out_c) const {
+    for (int q = 0; q < k; ++q) out_j[q] = idx[q < size ? q : 0], out_c[q] = cost[q < size ? q : 0];
+  }
+};
+
 template <class Cost>
 class TransportSimplex {
  public:
+  // `tree`, when given, is a k-d tree over the targets' embedded points whose positions
+  // are the target indices (targets renumbered in tree order).
   TransportSimplex(const Cost& cost, int32_t ns, int32_t mt, std::vector<int64_t> supply,
-                   std::vector<int64_t> demand, const Options& opt, Control* ctl)
-      : c_(cost), ns_(ns), mt_(mt), root_(ns + mt), opt_(opt), ctl_(ctl) {
+                   std::vector<int64_t> demand, const Options& opt, Control* ctl, KdTree* tree = nullptr,
+                   std::vector<double> guide = {})
+      : c_(cost), ns_(ns), mt_(mt), root_(ns + mt), opt_(opt), ctl_(ctl), tree_(tree), guide_(std::move(guide)) {
     threads_ = opt.threads > 0 ? opt.threads : std::max(1u, std::thread::hardware_concurrency());
     cost_scale_ = std::max(c_.upper_bound(), std::numeric_limits<double>::min());
     if (!std::isfinite(cost_scale_)) throw InputError("costs must be finite");
@@ -182,6 +214,8 @@ class TransportSimplex {
   int32_t ns_, mt_, root_;
   Options opt_;
   Control* ctl_;
+  KdTree* tree_;
+  std::vector<double> guide_;  // optional target heights that choose the static candidates
   int threads_ = 1;
   double cost_scale_ = 1.0, big_m_ = 3.0, tol_ = 0.0;
   int64_t iterations_ = 0, rounds_ = 0;
@@ -196,6 +230,7 @@ class TransportSimplex {
   // Bound on the magnitudes summed into pi (sum of |costs| along the tree path, plus
   // shifts): rounding noise in a reduced cost is a few ulps of |c| + mag[a] + mag[b].
   std::vector<double> mag_;
+  std::vector<double> pi_low_;  // low words of the double-double potentials (recompute only)
 
   // Shortlist of candidate arcs with cached costs.
   std::vector<int32_t> cand_i_, cand_j_;
@@ -263,15 +298,29 @@ class TransportSimplex {
     }
   }
 
+  // Potentials from the tree, summed along each root path in double-double arithmetic:
+  // a path of thousands of large costs of alternating sign would otherwise lose digits in
+  // proportion to its length, and the reduced costs near zero that decide optimality are
+  // differences of such sums. Each result is then within an ulp of the exact sum, so its
+  // noise bound is just its own magnitude.
   void recompute_potentials() {
     pi_[root_] = 0.0;
+    mag_[root_] = 0.0;
+    pi_low_.assign(nodes_count(), 0.0);
     walk_below(root_, [&](int32_t v) {
-      const double c = tree_arc_cost(v);
-      pi_[v] = v < ns_ ? pi_[parent_[v]] + c : pi_[parent_[v]] - c;
-      mag_[v] = mag_[parent_[v]] + std::fabs(c);
-      depth_[v] = depth_[parent_[v]] + 1;
+      const int32_t par = parent_[v];
+      const double c = v < ns_ ? tree_arc_cost(v) : -tree_arc_cost(v);
+      const double hi = pi_[par], s = hi + c;
+      const double bb = s - hi, err = (hi - (s - bb)) + (c - bb);  // TwoSum: s + err = hi + c
+      const double low = pi_low_[par] + err;
+      const double sum = s + low;
+      pi_[v] = sum;
+      pi_low_[v] = low - (sum - s);
+      mag_[v] = std::fabs(sum);
+      depth_[v] = depth_[par] + 1;
     });
   }
+  int32_t nodes_count() const { return root_ + 1; }
 
   // Block search over the shortlist: returns the most negative arc of the first block
   // that holds an eligible arc, or -1 when no shortlist arc is eligible.
@@ -286,8 +335,7 @@ class TransportSimplex {
     for (size_t seen = 0; seen < count; ++seen) {
       const int32_t a = cand_i_[k], b = ns_ + cand_j_[k];
       const double r = cand_c_[k] - pi_[a] + pi_[b];
-      if (r < best && r < -tol_ * (std::fabs(cand_c_[k]) + mag_[a] + mag_[b]))
-        best = r, best_k = static_cast<int64_t>(k);
+      if (r < best && violates(r, cand_c_[k], mag_[a], mag_[b])) best = r, best_k = static_cast<int64_t>(k);
       if (++k == count) k = 0;
       if (++in_block == block) {
         if (best_k >= 0) break;
@@ -302,19 +350,36 @@ class TransportSimplex {
   // cheapest targets, chosen in the first pass) and `kd` = 32 dynamic ones: its arcs of least
   // reduced cost under the current duals. Returns the number of sources that still have a
   // violating arc (0 certifies optimality over all pairs), or -1 when cancelled.
+  int static_candidates() const { return std::max(1, std::min<int>(opt_.shortlist > 0 ? opt_.shortlist : 16, mt_)); }
+  int dynamic_candidates() const { return std::max(1, std::min<int>(32, mt_)); }
+
+  // Returns true on the first pass (the shortlist was just allocated).
+  bool allocate_shortlist() {
+    if (!cand_i_.empty()) return false;
+    const int k = static_candidates() + dynamic_candidates();
+    const size_t total = static_cast<size_t>(ns_) * k;
+    cand_i_.assign(total, 0);
+    cand_j_.assign(total, 0);
+    cand_c_.assign(total, 0.0);
+    for (int32_t i = 0; i < ns_; ++i)
+      for (int q = 0; q < k; ++q) cand_i_[static_cast<size_t>(i) * k + q] = i;
+    return true;
+  }
+
+  bool violates(double r, double c, double mu, double mv) const {
+    return r < 0 && r < -tol_ * (std::fabs(c) + mu + mv);
+  }
+
   int64_t refresh_shortlist() {
-    const int ks = std::max(1, std::min<int>(opt_.shortlist > 0 ? opt_.shortlist : 16, mt_));
-    const int kd = std::max(1, std::min<int>(32, mt_));
-    const int k = ks + kd;
-    const bool first = cand_i_.empty();
-    if (first) {
-      const size_t total = static_cast<size_t>(ns_) * k;
-      cand_i_.assign(total, 0);
-      cand_j_.assign(total, 0);
-      cand_c_.assign(total, 0.0);
-      for (int32_t i = 0; i < ns_; ++i)
-        for (int q = 0; q < k; ++q) cand_i_[static_cast<size_t>(i) * k + q] = i;
+    if constexpr (Cost::kPrunable) {
+      if (tree_) return refresh_by_tree();
     }
+    return refresh_by_scan();
+  }
+
+  int64_t refresh_by_scan() {
+    const int ks = static_candidates(), kd = dynamic_candidates(), k = ks + kd;
+    const bool first = allocate_shortlist();
     std::atomic<bool> cancelled{false};
     std::vector<int64_t> violating(threads_, 0);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
@@ -334,8 +399,8 @@ class TransportSimplex {
           const double c = c_(i, j);
           const double r = c - pu + piv[j];
           by_reduced.offer(r, c, j);
-          if (first) by_cost.offer(c, c, j);
-          if (r < 0 && !violates && r < -tol_ * (std::fabs(c) + mu + magv[j])) violates = true;
+          if (first) by_cost.offer(guide_.empty() ? c : c + guide_[j], c, j);
+          if (!violates && this->violates(r, c, mu, magv[j])) violates = true;
         }
         violating[t] += violates;
         const size_t base = static_cast<size_t>(i) * k;
@@ -349,27 +414,129 @@ class TransportSimplex {
     return count;
   }
 
-  // The k entries of least key offered so far (k is small; replacements are rare).
-  struct TopK {
-    int k, size = 0, worst = 0;
-    std::vector<double> key, cost;
-    std::vector<int32_t> idx;
-    explicit TopK(int k_) : k(k_), key(k_), cost(k_), idx(k_) {}
-    void clear() { size = 0, worst = 0; }
-    void offer(double kv, double c, int32_t j) {
-      if (size < k) {
-        key[size] = kv, cost[size] = c, idx[size] = j;
-        if (++size == k) find_worst();
-      } else if (kv < key[worst]) {
-        key[worst] = kv, cost[worst] = c, idx[worst] = j;
-        find_worst();
+  // The same pass through the k-d tree. Keys are c_ij + pi_t[j] (the reduced cost plus the
+  // source's own potential), so the k least keys of a source are its k least reduced
+  // costs, and its arcs outside them are no better than the k-th. On the first pass the
+  // static candidates are chosen by c_ij + guide_[j] (a coarse solution's target duals,
+  // when the caller has one; plain cost otherwise).
+  int64_t refresh_by_tree() {
+    const int ks = static_candidates(), kd = dynamic_candidates(), k = ks + kd;
+    const bool first = allocate_shortlist();
+    const double* piv = pi_.data() + ns_;
+    const double* magv = mag_.data() + ns_;
+    std::atomic<bool> cancelled{false};
+    std::vector<std::vector<std::pair<int32_t, double>>> stacks(threads_);
+    if (first) {
+      std::vector<double> zeros;
+      if (guide_.empty()) zeros.assign(mt_, 0.0);
+      const double* h = guide_.empty() ? zeros.data() : guide_.data();
+      tree_->set_heights(h);
+      parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
+        TopK by_guide(ks);
+        for (int32_t i = lo; i < hi; ++i) {
+          if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
+            cancelled = true;
+            return;
+          }
+          by_guide.clear();
+          search_least(i, c_.source_points() + static_cast<size_t>(i) * tree_->dim(), by_guide, stacks[t], h);
+          by_guide.write(&cand_j_[static_cast<size_t>(i) * k], &cand_c_[static_cast<size_t>(i) * k]);
+        }
+      });
+      if (cancelled) return -1;
+    }
+    tree_->set_heights(piv);
+    std::vector<int64_t> violating(threads_, 0);
+    parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
+      TopK by_reduced(kd);
+      std::vector<std::pair<int32_t, double>>& stack = stacks[t];
+      for (int32_t i = lo; i < hi; ++i) {
+        if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
+          cancelled = true;
+          return;
+        }
+        const double* xq = c_.source_points() + static_cast<size_t>(i) * tree_->dim();
+        const size_t base = static_cast<size_t>(i) * k;
+        by_reduced.clear();
+        search_least(i, xq, by_reduced, stack, piv);
+        by_reduced.write(&cand_j_[base + ks], &cand_c_[base + ks]);
+        const double pu = pi_[i], mu = mag_[i];
+        bool bad = false;
+        for (int q = 0; q < by_reduced.size && !bad; ++q) {
+          const int32_t j = by_reduced.idx[q];
+          const double c = by_reduced.cost[q];
+          bad = violates(c - pu + piv[j], c, mu, magv[j]);
+        }
+        // All k kept arcs have negative reduced cost but none beyond the noise bound: arcs
+        // past the k-th could still violate, so look at every arc with a key below pu.
+        if (!bad && by_reduced.size == kd && by_reduced.threshold() < pu) bad = any_violation_below(i, xq, pu, mu, stack, piv, magv);
+        violating[t] += bad;
+      }
+    });
+    if (cancelled) return -1;
+    int64_t count = 0;
+    for (int64_t v : violating) count += v;
+    return count;
+  }
+
+  // Branch and bound for the least keys c_ij + height[j] of source i, with the tree's
+  // per-node least heights set from the same `height`. A node is skipped when its bound is
+  // no less than the k-th key found; in floating point the bound never exceeds the key of
+  // a point inside (see box_bound).
+  void search_least(int32_t i, const double* xq, TopK& top, std::vector<std::pair<int32_t, double>>& stack,
+                    const double* height) const {
+    stack.clear();
+    stack.emplace_back(0, -std::numeric_limits<double>::infinity());
+    while (!stack.empty()) {
+      const auto [node, bound] = stack.back();
+      stack.pop_back();
+      if (bound >= top.threshold()) continue;
+      const int32_t ch = tree_->child(node);
+      if (ch < 0) {
+        for (int32_t j = tree_->begin(node), e = tree_->end(node); j < e; ++j) {
+          const double c = c_(i, j);
+          top.offer(c + height[j], c, j);
+        }
+        continue;
+      }
+      double b0 = c_.box_bound(xq, tree_->lo(ch), tree_->hi(ch));
+      double b1 = c_.box_bound(xq, tree_->lo(ch + 1), tree_->hi(ch + 1));
+      b0 += tree_->least(ch), b1 += tree_->least(ch + 1);
+      const double limit = top.threshold();
+      // Push the farther child first so the nearer one is searched first.
+      if (b0 <= b1) {
+        if (b1 < limit) stack.emplace_back(ch + 1, b1);
+        if (b0 < limit) stack.emplace_back(ch, b0);
+      } else {
+        if (b0 < limit) stack.emplace_back(ch, b0);
+        if (b1 < limit) stack.emplace_back(ch + 1, b1);
       }
     }
-    void find_worst() { worst = static_cast<int>(std::max_element(key.begin(), key.begin() + size) - key.begin()); }
-    void write(int32_t* out_j, double* out_c) const {
-      for (int q = 0; q < k; ++q) out_j[q] = idx[q < size ? q : 0], out_c[q] = cost[q < size ? q : 0];
+  }
+
+  bool any_violation_below(int32_t i, const double* xq, double pu, double mu,
+                           std::vector<std::pair<int32_t, double>>& stack, const double* piv,
+                           const double* magv) const {
+    stack.clear();
+    stack.emplace_back(0, -std::numeric_limits<double>::infinity());
+    while (!stack.empty()) {
+      const int32_t node = stack.back().first;
+      stack.pop_back();
+      const int32_t ch = tree_->child(node);
+      if (ch < 0) {
+        for (int32_t j = tree_->begin(node), e = tree_->end(node); j < e; ++j) {
+          const double c = c_(i, j);
+          if (violates(c - pu + piv[j], c, mu, magv[j])) return true;
+        }
+        continue;
+      }
+      for (int32_t side = ch; side <= ch + 1; ++side) {
+        const double b = c_.box_bound(xq, tree_->lo(side), tree_->hi(side)) + tree_->least(side);
+        if (b < pu) stack.emplace_back(side, b);
+      }
     }
-  };
+    return false;
+  }
 
   void pivot(int32_t i, int32_t j, double cij) {
     const int32_t s = i, t = ns_ + j;
@@ -424,6 +591,15 @@ class TransportSimplex {
   }
 };
 
+// keep[k] <- keep[order[k]], mass[k] <- mass[order[k]].
+inline void reorder(std::vector<int32_t>& keep, std::vector<int64_t>& mass, const std::vector<int32_t>& order) {
+  std::vector<int32_t> k2(order.size());
+  std::vector<int64_t> m2(order.size());
+  for (size_t q = 0; q < order.size(); ++q) k2[q] = keep[order[q]], m2[q] = mass[order[q]];
+  keep.swap(k2);
+  mass.swap(m2);
+}
+
 // Solve the transportation problem for one cost. Masses must be non-negative and finite
 // with matching totals (checked by the caller). Zero-mass nodes are left out of the
 // simplex and get duals that keep the certificate valid over all pairs.
@@ -455,9 +631,27 @@ Result solve_transport(MakeCost make_cost, int32_t n, int32_t m, const double* a
 
   std::vector<char> src_active(n, 0), tgt_active(m, 0);
   if (!src_keep.empty()) {
+    KdTree tree;
+    bool use_tree = false;
+    if constexpr (Cost::kPrunable) {
+      // Renumber the targets in tree order, so tree positions index the potentials
+      // directly, and the sources in their own tree order, so that consecutive sources
+      // (one thread's rows) search neighbouring parts of the tree.
+      const Cost first = make_cost(src_keep, tgt_keep);
+      KdTree source_tree;
+      source_tree.build(first.source_points(), static_cast<int32_t>(src_keep.size()), first.embed_dim());
+      tree.build(first.target_points(), static_cast<int32_t>(tgt_keep.size()), first.embed_dim());
+      reorder(src_keep, supply, source_tree.order());
+      reorder(tgt_keep, demand, tree.order());
+      use_tree = true;
+    }
     const Cost active = make_cost(src_keep, tgt_keep);
+    std::vector<double> guide;
+    if (opt.guide)
+      for (int32_t j : tgt_keep) guide.push_back(opt.guide[j]);
     TransportSimplex<Cost> simplex(active, static_cast<int32_t>(src_keep.size()),
-                                   static_cast<int32_t>(tgt_keep.size()), supply, demand, opt, ctl);
+                                   static_cast<int32_t>(tgt_keep.size()), supply, demand, opt, ctl,
+                                   use_tree ? &tree : nullptr, std::move(guide));
     res.status = simplex.run();
     res.iterations = simplex.iterations();
     res.rounds = simplex.rounds();

@@ -1,0 +1,142 @@
+"""Exact transport at scale: k-d tree pricing must still give certified optima.
+
+The certificate is checked here independently of the solver, in numpy, over all n*m pairs
+in row chunks (never a full n x m matrix in memory).
+"""
+import numpy as np
+import ot
+import pytest
+
+from displacement_interpolation.core import transport as tr
+
+
+def chunked_certificate(res, x, y, a, b, metric="sqeuclidean", rtol=1e-9, chunk=400, **kw):
+    """Primal feasibility, dual feasibility over all pairs, slackness and zero gap."""
+    n, m = len(a), len(b)
+    total = a.sum()
+    assert res.status == "optimal"
+    assert len(res.source) <= n + m - 1
+    row = np.bincount(res.source, weights=res.mass, minlength=n)
+    col = np.bincount(res.target, weights=res.mass, minlength=m)
+    assert np.abs(row - a).max() <= 1e-12 * total
+    assert np.abs(col - b).max() <= 1e-12 * total
+    worst = np.inf
+    yy = (y ** 2).sum(1)
+    for lo in range(0, n, chunk):
+        hi = min(n, lo + chunk)
+        if metric == "sqeuclidean":  # expanded with BLAS; its rounding is far below rtol
+            C = np.maximum((x[lo:hi] ** 2).sum(1)[:, None] + yy[None, :] - 2.0 * x[lo:hi] @ y.T, 0.0)
+        else:
+            C = tr.cost_matrix(x[lo:hi], y, metric=metric, **kw)
+        scale = np.abs(C) + np.abs(res.u[lo:hi, None]) + np.abs(res.v[None, :]) + 1e-4 * np.abs(C).max()
+        slack = (C - res.u[lo:hi, None] - res.v[None, :]) / scale
+        worst = min(worst, float(slack.min()))
+    assert worst >= -rtol, f"dual infeasible: scaled slack {worst:.3g}"
+    c_plan = np.array([tr.cost_matrix(x[[i]], y[[j]], metric=metric, **kw)[0, 0]
+                       for i, j in zip(res.source[:2000], res.target[:2000])])
+    s = c_plan - res.u[res.source[:2000]] - res.v[res.target[:2000]]
+    assert np.all(np.abs(s) <= rtol * (np.abs(c_plan) + np.abs(res.u[res.source[:2000]]) +
+                                       np.abs(res.v[res.target[:2000]]) + 1e-300))
+    dual = float(a @ res.u + b @ res.v)
+    assert abs(res.cost - dual) <= 1e-9 * abs(res.cost) + 1e-300, f"duality gap {res.cost - dual}"
+
+
+def test_20k_uniform_assignment_certified(rng):
+    n = 20000
+    x, y = rng.random((n, 2)), rng.random((n, 2))
+    a = np.full(n, 1.0 / n)
+    res = tr.solve(a, a, x, y)
+    chunked_certificate(res, x, y, a, a)
+    # An assignment: every source goes whole to one target.
+    assert len(res.source) == n and np.unique(res.target).size == n
+
+
+def test_20k_two_different_shapes_certified(rng):
+    """Structured: a ring against two blobs (the optimal map is far from the identity)."""
+    n = 20000
+    t = rng.random(n) * 2 * np.pi
+    x = np.c_[np.cos(t), np.sin(t)] * (1 + 0.05 * rng.normal(size=(n, 1)))
+    y = np.r_[rng.normal(size=(n // 2, 2)) * 0.2 + [-1.5, 0.3], rng.normal(size=(n - n // 2, 2)) * 0.3 + [1.2, -0.4]]
+    a = np.full(n, 1.0 / n)
+    res = tr.solve(a, a, x, y)
+    chunked_certificate(res, x, y, a, a)
+
+
+def test_random_masses_match_pot_and_certify(rng):
+    n, m = 3000, 3700
+    x, y = rng.random((n, 2)), rng.random((m, 2))
+    a, b = rng.random(n) + 0.01, rng.random(m) + 0.01
+    a, b = a / a.sum(), b / b.sum()
+    res = tr.solve(a, b, x, y)
+    chunked_certificate(res, x, y, a, b)
+    pot = ot.emd2(a, b, ot.dist(x, y), numItermax=10**8)
+    assert abs(res.cost - pot) <= 1e-9 * pot
+
+
+ADVERSARIAL = ["lattice ties", "duplicates", "one heavy source", "far clusters", "collinear"]
+
+
+@pytest.mark.parametrize("case", ADVERSARIAL)
+def test_adversarial_structure(case, rng):
+    n = 2500
+    x, y = rng.random((n, 2)), rng.random((n, 2))
+    a = np.full(n, 1.0 / n)
+    b = a.copy()
+    if case == "lattice ties":
+        # Integer grid points: huge numbers of equal costs, many coincident points.
+        x, y = np.floor(x * 12), np.floor(y * 12)
+    elif case == "duplicates":
+        x = np.repeat(x[: n // 10], 10, axis=0)
+        y[: n // 2] = y[0]
+    elif case == "one heavy source":
+        a = rng.random(n) * 1e-3
+        a[17] = 1.0
+        a /= a.sum()
+    elif case == "far clusters":
+        x[: n // 3] += 1e4
+        y[-n // 4:] -= [3e3, 7e3]
+    elif case == "collinear":
+        x[:, 1] = 0.0
+        y[:, 1] = 0.0
+    res = tr.solve(a, b, x, y)
+    chunked_certificate(res, x, y, a, b)
+    pot = ot.emd2(a, b, ot.dist(x, y), numItermax=10**8)
+    assert abs(res.cost - pot) <= 1e-9 * max(pot, 1e-300)
+
+
+def test_sphere_5k_certified(rng):
+    n = 5000
+    x = rng.normal(size=(n, 3))
+    y = rng.normal(size=(n, 3)) + [0.0, 0.0, 1.5]
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    y /= np.linalg.norm(y, axis=1, keepdims=True)
+    a = np.full(n, 1.0 / n)
+    res = tr.solve(a, a, x, y, metric="sphere")
+    chunked_certificate(res, x, y, a, a, metric="sphere")
+
+
+@pytest.mark.parametrize("p", [1.0, 1.5, 2.0])
+def test_torus_with_unwrapped_coordinates(p, rng):
+    """Coordinates far outside one period: the tree works on wrapped copies, costs on the raw."""
+    n, m = 1500, 1800
+    periods = np.array([2.0, 5.0])
+    x = rng.random((n, 2)) * 40 - 20
+    y = rng.random((m, 2)) * 40 - 20
+    a, b = rng.random(n) + 0.1, rng.random(m) + 0.1
+    a, b = a / a.sum(), b / b.sum()
+    res = tr.solve(a, b, x, y, metric="torus", periods=periods, p=p)
+    chunked_certificate(res, x, y, a, b, metric="torus", periods=periods, p=p)
+    C = tr.cost_matrix(x, y, metric="torus", periods=periods, p=p)
+    pot = ot.emd2(a, b, C, numItermax=10**8)
+    assert abs(res.cost - pot) <= 1e-9 * pot
+
+
+@pytest.mark.parametrize("p", [1.0, 1.5])
+def test_euclidean_power_tree_pricing(p, rng):
+    n = 3000
+    x, y = rng.random((n, 3)), rng.random((n, 3)) * [2.0, 1.0, 0.5]
+    a = np.full(n, 1.0 / n)
+    res = tr.solve(a, a, x, y, metric="euclidean", p=p)
+    chunked_certificate(res, x, y, a, a, metric="euclidean", p=p)
+    pot = ot.emd2(a, a, tr.cost_matrix(x, y, metric="euclidean", p=p), numItermax=10**8)
+    assert abs(res.cost - pot) <= 1e-9 * pot
