@@ -56,6 +56,7 @@ extension: setup
 
 bench: setup
 	.venv/py311/bin/python bench/transport.py
+	.venv/py311/bin/python bench/interpolate.py
 
 sanitize: .venv/py311/.installed
 	rm -rf build/sanitize && mkdir -p build/sanitize

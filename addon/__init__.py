@@ -3,7 +3,7 @@ import atexit
 
 import bpy
 
-from . import operators, panels, props
+from . import operators, panels, prefs, props
 
 _registered = False
 
@@ -11,7 +11,7 @@ _registered = False
 def register():
     global _registered
     props.register()
-    for cls in operators.CLASSES + panels.CLASSES:
+    for cls in [prefs.DI_Preferences] + operators.CLASSES + panels.CLASSES:
         bpy.utils.register_class(cls)
     _registered = True
     if not bpy.app.binary_path:
@@ -22,7 +22,7 @@ def register():
 
 def unregister():
     global _registered
-    for cls in reversed(operators.CLASSES + panels.CLASSES):
+    for cls in reversed([prefs.DI_Preferences] + operators.CLASSES + panels.CLASSES):
         bpy.utils.unregister_class(cls)
     props.unregister()
     _registered = False

@@ -4,20 +4,21 @@ import bpy
 from bpy.props import CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from ..core import envmap, stipple
-from . import jobs, props, stipples, sun_lamps
+from . import jobs, prefs, props, stipples, sun_lamps
 
 
 class DI_OT_envmap_to_lights(jobs.JobOperator, bpy.types.Operator):
     """Split an environment map into sun lamps that carry all of its energy"""
     bl_idname = "di.envmap_to_lights"
     bl_label = "Environment Map to Lights"
-    bl_options = {"REGISTER", "UNDO"}
+    bl_options = {"REGISTER", "UNDO", "PRESET"}
 
     filepath: StringProperty(name="Map", subtype="FILE_PATH")
     count: IntProperty(name="Lights", default=64, min=1, max=5000)
     mode: EnumProperty(name="Mode", items=props.LIGHT_MODES, default="luminance")
 
     def prepare(self, context):
+        _default_count(self, context, "light_count")
         _, pixels = sun_lamps.read_map(self.filepath)
         path, count, mode = self.filepath, self.count, self.mode
         return lambda progress, cancel: envmap.extract_lights(pixels, count, mode, name=path,
@@ -33,7 +34,7 @@ class DI_OT_animate_envmaps(jobs.JobOperator, bpy.types.Operator):
     (without maps given, the maps and settings of the scene's Displacement panel are used)"""
     bl_idname = "di.animate_envmaps"
     bl_label = "Animate Between Environment Maps"
-    bl_options = {"REGISTER", "UNDO"}
+    bl_options = {"REGISTER", "UNDO", "PRESET"}
 
     maps: CollectionProperty(type=props.DI_EnvmapKey, name="Maps")
     count: IntProperty(name="Lights", default=64, min=1, max=5000)
@@ -41,6 +42,7 @@ class DI_OT_animate_envmaps(jobs.JobOperator, bpy.types.Operator):
     set_world: bpy.props.BoolProperty(name="Camera Sees Maps", default=True)
 
     def prepare(self, context):
+        _default_count(self, context, "light_count")
         # Called with no maps (the panel's button), it takes the maps and settings of the scene.
         if not self.maps:
             st = context.scene.di_settings
@@ -56,13 +58,13 @@ class DI_OT_animate_envmaps(jobs.JobOperator, bpy.types.Operator):
             raise ValueError(f"two maps share a frame: {frames}")
         loaded = [sun_lamps.read_map(path) for _, path in entries]
         names = [path for _, path in entries]
-        count, mode = self.count, self.mode
+        count, mode, limit = self.count, self.mode, prefs.time_limit(context)
         self._images, self._frames = [img for img, _ in loaded], frames
 
         def work(progress, cancel):
             sets = [envmap.extract_lights(px, count, mode, name=name, progress=progress, cancel=cancel)
                     for (_, px), name in zip(loaded, names)]
-            return envmap.interpolate_sequence(sets, progress=progress, cancel=cancel)
+            return envmap.interpolate_sequence(sets, max_seconds=limit, progress=progress, cancel=cancel)
 
         return work
 
@@ -73,6 +75,12 @@ class DI_OT_animate_envmaps(jobs.JobOperator, bpy.types.Operator):
         return f"{paths.lamps} lamps keyed over frames {self._frames[0]}-{self._frames[-1]} in '{coll.name}'"
 
 
+def _default_count(op, context, name):
+    """A count the caller did not give comes from the add-on preferences."""
+    if not op.properties.is_property_set("count"):
+        op.count = getattr(prefs.get(context), name)
+
+
 def _auto_radius(size, count):
     return 0.3 * (size[0] * size[1] / max(count, 1)) ** 0.5
 
@@ -81,7 +89,7 @@ class DI_OT_image_to_stipples(jobs.JobOperator, bpy.types.Operator):
     """Turn an image into stipple dots (weighted Voronoi stippling)"""
     bl_idname = "di.image_to_stipples"
     bl_label = "Image to Stipples"
-    bl_options = {"REGISTER", "UNDO"}
+    bl_options = {"REGISTER", "UNDO", "PRESET"}
 
     filepath: StringProperty(name="Image", subtype="FILE_PATH")
     count: IntProperty(name="Stipples", default=4000, min=1, max=100000)
@@ -90,6 +98,7 @@ class DI_OT_image_to_stipples(jobs.JobOperator, bpy.types.Operator):
     dot_radius: FloatProperty(name="Dot Radius (px)", default=0.0, min=0.0, description="0: from the stipple spacing")
 
     def prepare(self, context):
+        _default_count(self, context, "stipple_count")
         px = stipples.read_image(self.filepath)
         self._size = (px.shape[1], px.shape[0])
         count, iterations, seed = self.count, self.iterations, self.seed
@@ -106,7 +115,7 @@ class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
     """Stipple two images and warp one into the other along collision-free straight paths"""
     bl_idname = "di.animate_stipple_warp"
     bl_label = "Animate Stipple Warp"
-    bl_options = {"REGISTER", "UNDO"}
+    bl_options = {"REGISTER", "UNDO", "PRESET"}
 
     image_a: StringProperty(name="Image A", subtype="FILE_PATH")
     image_b: StringProperty(name="Image B", subtype="FILE_PATH")
@@ -117,6 +126,7 @@ class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
     frame_end: IntProperty(name="End", default=100)
 
     def prepare(self, context):
+        _default_count(self, context, "stipple_count")
         if self.frame_end <= self.frame_start:
             raise ValueError(f"frame range {self.frame_start}-{self.frame_end} is empty or reversed")
         pa = stipples.read_image(self.image_a)
@@ -125,13 +135,13 @@ class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
         if abs(ra - rb) > 1e-3 * max(ra, rb):
             raise ValueError(f"images differ in aspect: {pa.shape[1]}x{pa.shape[0]} and {pb.shape[1]}x{pb.shape[0]}")
         self._size = (pa.shape[1], pa.shape[0])
-        count, iterations, seed = self.count, self.iterations, self.seed
+        count, iterations, seed, limit = self.count, self.iterations, self.seed, prefs.time_limit(context)
 
         def work(progress, cancel):
             a = stipple.stipple(pa, count, iterations=iterations, seed=seed, progress=progress, cancel=cancel)
             b = stipple.stipple(pb, count, iterations=iterations, seed=seed + 1, progress=progress, cancel=cancel)
             b = b * (pa.shape[1] / pb.shape[1])  # in image A's pixel frame
-            return a, b[stipple.pair(a, b, progress=progress, cancel=cancel)]
+            return a, b[stipple.pair(a, b, max_seconds=limit, progress=progress, cancel=cancel)]
 
         return work
 

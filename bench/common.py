@@ -39,10 +39,11 @@ def machine():
             "date": time.strftime("%Y-%m-%d %H:%M")}
 
 
-def write_json(name, payload):
+def write_json(name, payload, quiet=False):
     here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
     os.makedirs(here, exist_ok=True)
     path = os.path.join(here, name)
     with open(path, "w") as fh:
         json.dump(payload, fh, indent=1)
-    print(f"wrote {path}")
+    if not quiet:
+        print(f"wrote {path}")

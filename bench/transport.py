@@ -1,15 +1,26 @@
 """Exact transport: our native network simplex against POT on the same problems, one process.
 
-    python bench/transport.py [--sizes 1000 2000 4000 8000] [--quick]
+    python bench/transport.py [--sizes 8000 16000 ...] [--kinds ...] [--quick]
 
 POT ot.emd (dense, numItermax high enough to reach the optimum; its cost matrix counts in
 its memory since it needs one) and POT ot.emd2_lazy (costs from coordinates) are run on
-the same inputs, alternating with ours. Prints seconds, peak MB, pivots and cost agreement.
+the same inputs, alternating with ours, up to the sizes where they fit in memory and
+finish in minutes (--pot-max, --lazy-max). Every one of our results is certified over all
+pairs by the solver (it returns only then); the cost agreement with POT is printed. Prints
+seconds, peak MB, pivots, and the fitted scaling exponent t ~ n^k per problem and solver.
+
+Peak memory is the RSS growth sampled in this process; glibc's adaptive mmap threshold
+would let one solver reuse pages another freed, so the script runs with a fixed threshold
+(large blocks are mapped and unmapped, and show up in RSS while they live).
 """
 import argparse
 import gc
 import os
 import sys
+
+if os.environ.get("MALLOC_MMAP_THRESHOLD_") is None:  # see the docstring; must be set before start
+    os.environ["MALLOC_MMAP_THRESHOLD_"] = "131072"
+    os.execv(sys.executable, [sys.executable] + sys.argv)
 
 import numpy as np
 import ot
@@ -30,6 +41,12 @@ def problem(kind, n, rng):
         m = int(n * 1.25)
     if kind == "sphere":
         x, y = unit(rng.normal(size=(n, 3))), unit(rng.normal(size=(m, 3)))
+    elif kind == "ring->blobs":
+        # Two different shapes: the optimal map is far from the identity everywhere.
+        t = rng.random(n) * 2 * np.pi
+        x = np.c_[np.cos(t), np.sin(t)] * (1 + 0.05 * rng.normal(size=(n, 1)))
+        h = m // 2
+        y = np.r_[rng.normal(size=(h, 2)) * 0.2 + [-1.5, 0.3], rng.normal(size=(m - h, 2)) * 0.3 + [1.2, -0.4]]
     else:
         x, y = rng.random((n, 2)), rng.random((m, 2))
     a, b = np.full(n, 1.0 / n), np.full(m, 1.0 / m)
@@ -42,7 +59,47 @@ def problem(kind, n, rng):
 def run_ours(kind, x, y, a, b):
     metric = "sphere" if kind == "sphere" else "sqeuclidean"
     res = tr.solve(a, b, x, y, metric=metric)
+    LAST["ours"] = res
     return res.cost, res.iterations
+
+
+LAST = {}
+
+
+def certify(kind, res, x, y, a, b, chunk=1000):
+    """Independent check (scipy/numpy, not our solver) of the returned certificate.
+
+    Marginals, slackness on the plan, zero duality gap, and dual feasibility over all
+    pairs: for |x-y|^2, min_j |x_i - y_j|^2 - v_j >= u_i is a nearest-neighbour query in
+    power distance, answered with scipy's cKDTree over targets lifted by sqrt(max v - v_j);
+    for the sphere, a chunked scan of all pairs. Returns the worst violation relative to
+    |c| + |u| + |v| (<= 1e-9 passes)."""
+    from scipy.spatial import cKDTree
+    row = np.bincount(res.source, weights=res.mass, minlength=len(a))
+    col = np.bincount(res.target, weights=res.mass, minlength=len(b))
+    assert np.abs(row - a).max() <= 1e-12 and np.abs(col - b).max() <= 1e-12, "marginals"
+    assert abs(res.cost - (a @ res.u + b @ res.v)) <= 1e-9 * res.cost, "duality gap"
+    worst = 0.0
+    if kind == "sphere":
+        for lo in range(0, len(a), chunk):
+            C = tr.cost_matrix(x[lo:lo + chunk], y, metric="sphere")
+            S = C - res.u[lo:lo + chunk, None] - res.v[None, :]
+            scale = np.abs(C) + np.abs(res.u[lo:lo + chunk, None]) + np.abs(res.v)[None, :] + 1e-300
+            worst = min(worst, float((S / scale).min()))
+    else:
+        top = res.v.max()
+        lifted = np.c_[y, np.sqrt(top - res.v)]
+        d2, j = cKDTree(lifted).query(np.c_[x, np.zeros(len(x))], k=1)
+        c = ((x - y[j]) ** 2).sum(1)
+        slack = (c - res.v[j]) - res.u  # min over j of c_ij - v_j - u_i, via the lifted query
+        scale = c + np.abs(res.u) + np.abs(res.v[j]) + np.abs(top) * 1e-3
+        worst = float((slack / scale).min())
+    d = x[res.source] - y[res.target]
+    c_plan = (d * d).sum(1) if kind != "sphere" else tr.cost_matrix(x[res.source[:5000]], y[res.target[:5000]], metric="sphere").diagonal()
+    k = len(c_plan)
+    on = c_plan - res.u[res.source[:k]] - res.v[res.target[:k]]
+    assert np.all(np.abs(on) <= 1e-9 * (c_plan + np.abs(res.u[res.source[:k]]) + np.abs(res.v[res.target[:k]]) + 1e-12)), "slackness"
+    return worst
 
 
 def run_pot_dense(kind, x, y, a, b):
@@ -59,43 +116,80 @@ def run_pot_lazy(kind, x, y, a, b):
     return float(cost), None
 
 
+def fit_exponent(ns, secs):
+    """Least-squares slope of log t against log n (needs two sizes)."""
+    ns, secs = np.asarray(ns, float), np.asarray(secs, float)
+    ok = np.isfinite(secs) & (secs > 0)
+    if ok.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(ns[ok]), np.log(secs[ok]), 1)[0])
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 2000, 4000, 8000])
-    ap.add_argument("--kinds", nargs="+", default=["uniform 2D", "random masses", "n!=m", "sphere"])
-    ap.add_argument("--no-lazy", action="store_true", help="skip POT emd2_lazy (slow)")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[8000, 16000, 32000, 64000, 100000])
+    ap.add_argument("--kinds", nargs="+", default=["uniform 2D", "random masses", "ring->blobs", "n!=m", "sphere"])
+    ap.add_argument("--pot-max", type=int, default=16000, help="largest n for POT ot.emd (dense: ~41 B per arc)")
+    ap.add_argument("--lazy-max", type=int, default=8000, help="largest n for POT emd2_lazy")
+    ap.add_argument("--ours-max", nargs="*", default=["random masses=32000", "sphere=32000"],
+                    help="per-problem size caps for our solver (kind=n)")
+    ap.add_argument("--quick", action="store_true", help="sizes 1000 2000 4000 only")
     ap.add_argument("--out", default="transport.json")
     args = ap.parse_args()
+    if args.quick:
+        args.sizes = [1000, 2000, 4000]
+    caps = {k: int(v) for k, v in (item.rsplit("=", 1) for item in args.ours_max)}
     rows = []
-    print(f"{'problem':<14}{'n':>7} | {'ours s':>8}{'MB':>7}{'pivots':>9} | {'POT emd s':>10}{'MB':>8}"
+    print(f"{'problem':<14}{'n':>7} | {'ours s':>8}{'MB':>7}{'pivots':>9}{'cert':>9} | {'POT emd s':>10}{'MB':>8}"
           f"{'x':>7}{'mem x':>7} | {'lazy s':>8}{'MB':>7}{'x':>7} | cost rel diff")
+    nan = float("nan")
     for kind in args.kinds:
         for n in args.sizes:
+            if n > caps.get(kind, 10**9):
+                continue
             rng = np.random.default_rng(n)
             x, y, a, b = problem(kind, n, rng)
             row = {"problem": kind, "n": n, "m": len(b)}
-            solvers = [("ours", run_ours), ("pot_emd", run_pot_dense)]
-            if not args.no_lazy:
+            solvers = [("ours", run_ours)]
+            if n <= args.pot_max:
+                solvers.append(("pot_emd", run_pot_dense))
+            if n <= args.lazy_max and kind != "sphere":
                 solvers.append(("pot_lazy", run_pot_lazy))
             for name, fn in solvers:
                 gc.collect()
                 (cost, pivots), secs, mb = measure(fn, kind, x, y, a, b)
                 row[name] = {"seconds": secs, "peak_mb": mb, "cost": cost, "pivots": pivots}
-            ours, dense = row["ours"], row["pot_emd"]
-            lazy = row.get("pot_lazy", {"seconds": float("nan"), "peak_mb": float("nan"), "cost": None})
-            row["speedup_vs_emd"] = dense["seconds"] / ours["seconds"]
-            row["memory_ratio_vs_emd"] = ours["peak_mb"] / max(dense["peak_mb"], 1e-9)
-            row["cost_rel_diff_emd"] = abs(ours["cost"] - dense["cost"]) / dense["cost"]
-            if lazy["cost"] is not None:
-                row["speedup_vs_lazy"] = lazy["seconds"] / ours["seconds"]
-                row["cost_rel_diff_lazy"] = abs(ours["cost"] - lazy["cost"]) / lazy["cost"]
+                if name == "ours":
+                    row["ours"]["certificate_worst"] = certify(kind, LAST.pop("ours"), x, y, a, b)
+            ours = row["ours"]
+            for name, tag in (("pot_emd", "emd"), ("pot_lazy", "lazy")):
+                other = row.get(name)
+                if other and other["cost"] is not None:
+                    row[f"speedup_vs_{tag}"] = other["seconds"] / ours["seconds"]
+                    row[f"cost_rel_diff_{tag}"] = abs(ours["cost"] - other["cost"]) / other["cost"]
+                    row[f"memory_ratio_vs_{tag}"] = ours["peak_mb"] / max(other["peak_mb"], 1e-9)
             rows.append(row)
-            lz = (f"{lazy['seconds']:8.2f}{lazy['peak_mb']:7.0f}{row.get('speedup_vs_lazy', float('nan')):7.1f}"
-                  if lazy["cost"] is not None else f"{'n/a':>8}{'':>7}{'':>7}")
-            print(f"{kind:<14}{n:>7} | {ours['seconds']:8.2f}{ours['peak_mb']:7.1f}{ours['pivots']:9d} | "
-                  f"{dense['seconds']:10.2f}{dense['peak_mb']:8.0f}{row['speedup_vs_emd']:7.1f}"
-                  f"{1 / max(row['memory_ratio_vs_emd'], 1e-9):7.0f} | {lz} | {row['cost_rel_diff_emd']:.1e}", flush=True)
-    write_json(args.out, {"machine": machine(), "rows": rows})
+            dense = row.get("pot_emd")
+            lazy = row.get("pot_lazy")
+            dz = (f"{dense['seconds']:10.2f}{dense['peak_mb']:8.0f}{row['speedup_vs_emd']:7.1f}"
+                  f"{1 / max(row['memory_ratio_vs_emd'], 1e-9):7.0f}" if dense else f"{'–':>10}{'':>8}{'':>7}{'':>7}")
+            lz = (f"{lazy['seconds']:8.2f}{lazy['peak_mb']:7.0f}{row['speedup_vs_lazy']:7.1f}"
+                  if lazy and lazy["cost"] is not None else f"{'–':>8}{'':>7}{'':>7}")
+            diff = max(row.get("cost_rel_diff_emd", 0.0), row.get("cost_rel_diff_lazy", 0.0)) if (dense or lazy) else nan
+            print(f"{kind:<14}{n:>7} | {ours['seconds']:8.2f}{ours['peak_mb']:7.1f}{ours['pivots']:9d}"
+                  f"{ours['certificate_worst']:9.0e} | "
+                  f"{dz} | {lz} | {diff:.1e}", flush=True)
+            write_json(args.out, {"machine": machine(), "rows": rows}, quiet=True)  # keep partial runs
+    exponents = {}
+    for kind in args.kinds:
+        for name in ("ours", "pot_emd", "pot_lazy"):
+            pts = [(r["n"], r[name]["seconds"]) for r in rows if r["problem"] == kind and name in r]
+            if len(pts) >= 2:
+                exponents[f"{kind} / {name}"] = fit_exponent(*zip(*pts))
+    print("scaling exponent k in t ~ n^k:")
+    for key, k in exponents.items():
+        print(f"  {key:<28} {k:5.2f}")
+    write_json(args.out, {"machine": machine(), "rows": rows, "exponents": exponents})
 
 
 if __name__ == "__main__":

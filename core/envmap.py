@@ -364,13 +364,14 @@ def strength_and_color(lights):
     return strength, color
 
 
-def interpolate_lights(lights_a, lights_b, *, p=2, progress=None, cancel=None):
+def interpolate_lights(lights_a, lights_b, *, p=2, max_seconds=None, progress=None, cancel=None):
     """Pair two light sets by optimal transport on the sphere (geodesic^p cost, strength as
-    mass) and return LightPaths with ``at(t)`` for t in [0, 1]."""
-    return interpolate_sequence([lights_a, lights_b], p=p, progress=progress, cancel=cancel)
+    mass) and return LightPaths with ``at(t)`` for t in [0, 1]. ``max_seconds`` bounds each
+    solve (transport.SolverLimitReached past it)."""
+    return interpolate_sequence([lights_a, lights_b], p=p, max_seconds=max_seconds, progress=progress, cancel=cancel)
 
 
-def interpolate_sequence(light_sets, *, p=2, progress=None, cancel=None):
+def interpolate_sequence(light_sets, *, p=2, max_seconds=None, progress=None, cancel=None):
     """Lamps on continuous paths through three or more keys: plans between consecutive keys
     are chained at every middle light (its incoming and outgoing masses are matched in
     order), so no lamp pops in or out at a key."""
@@ -386,7 +387,7 @@ def interpolate_sequence(light_sets, *, p=2, progress=None, cancel=None):
         sets = [_subset(ls, g) for ls in light_sets]
         if any(s.count == 0 for s in sets):
             raise EnvmapError(f"channel {'RGB'[g]} has no energy in one of the maps")
-        per_group.append(_chain(sets, p, progress, cancel))
+        per_group.append(_chain(sets, p, max_seconds, progress, cancel))
     return LightPaths(*(np.concatenate([pg[f] for pg in per_group], axis=1 if f != "channel" else 0)
                         for f in ("directions", "strength", "color", "angle", "channel")))
 
@@ -396,7 +397,7 @@ def _subset(lights, channel):
     return Lights(lights.directions[keep], lights.rgb_power[keep], lights.angle[keep], lights.channel[keep])
 
 
-def _chain(sets, p, progress, cancel):
+def _chain(sets, p, max_seconds, progress, cancel):
     strengths, colors = zip(*(strength_and_color(s) for s in sets))
     totals = [float(s.sum()) for s in strengths]
     # paths: list of index arrays per key, plus the fraction of mass each path carries.
@@ -406,7 +407,7 @@ def _chain(sets, p, progress, cancel):
         a = strengths[k] / totals[k]
         b = strengths[k + 1] / totals[k + 1]
         res = transport.solve(a, b, sets[k].directions, sets[k + 1].directions, metric="sphere", p=p,
-                              mass_rtol=1e-6, progress=progress, cancel=cancel)
+                              mass_rtol=1e-6, max_seconds=max_seconds, progress=progress, cancel=cancel)
         plans.append(res)
     # Start: one path per first-plan entry; extend through each middle key.
     idx = [plans[0].source, plans[0].target]

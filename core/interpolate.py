@@ -144,10 +144,33 @@ def fit_rbf(manifold, points, values, neighbor=10, cutoff=4.0, sigma=None, targe
     return RBFFit(points, sigma, w, residual)
 
 
-def gaussian_smooth(manifold, points, values, scale):
-    """Normalised Gaussian convolution of scattered samples (a low-pass filter)."""
-    K = kernel_values(manifold, points, np.full(points.shape[0], scale), points, 3.0)
-    return (K @ values) / np.maximum(K @ np.ones(points.shape[0]), 1e-300)
+def gaussian_smooth(manifold, points, values, scale, max_neighbors=400, seed=0):
+    """Normalised Gaussian convolution of scattered samples (a low-pass filter).
+
+    A kernel much wider than the sample spacing would hold thousands of neighbours per
+    point; it then averages over a fixed random subset of the samples instead (the
+    normalisation by the kernel sum keeps it a weighted mean), bounding the memory."""
+    n = points.shape[0]
+    probe = points[np.random.default_rng(seed).choice(n, size=min(n, 64), replace=False)]
+    tree = manifold.tree(points)
+    counts = [len(c) for c in tree.query_ball_point(manifold.tree_coords(probe), float(manifold.search_radius(3.0 * scale)))]
+    keep = np.arange(n)
+    if np.mean(counts) > max_neighbors:
+        keep = np.sort(np.random.default_rng(seed).choice(n, size=max(1, int(n * max_neighbors / np.mean(counts))), replace=False))
+    K = kernel_values(manifold, points[keep], np.full(keep.size, scale), points, 3.0)
+    return (K @ values[keep]) / np.maximum(K @ np.ones(keep.size), 1e-300)
+
+
+def default_band_scale(manifold, points, bands):
+    """Finest split scale: the coarsest smoothing (scale * 2^(bands-2)) is 1/8 of the domain,
+    so with 2 bands already a feature of up to that size moves instead of blending."""
+    if manifold.name == "sphere":
+        extent = np.pi
+    elif manifold.name == "torus":
+        extent = float(np.max(manifold.periods))
+    else:
+        extent = float(np.max(points.max(0) - points.min(0)))
+    return extent / 8.0 / 2.0 ** max(0, bands - 2)
 
 
 def split_bands(manifold, points, values, bands, scale):
@@ -207,7 +230,7 @@ class DisplacementInterpolation:
         sig_f = neighbor_widths(self.manifold, xf, neighbor)
         sig_g = neighbor_widths(self.manifold, xg, neighbor)
         if band_scale is None:
-            band_scale = 4.0 * float(np.median(np.concatenate([sig_f, sig_g])))
+            band_scale = default_band_scale(self.manifold, np.concatenate([xf, xg]), int(bands))
         self.band_scale = band_scale
         bf = split_bands(self.manifold, xf, vf, bands, band_scale)
         bg = split_bands(self.manifold, xg, vg, bands, band_scale)
@@ -328,13 +351,18 @@ class _Quantile:
         return np.interp(u * self.total, self.cdf, self.x)
 
 
-def inverse_cdf_density(q0, q1, t, x, levels=20001):
-    """F_t^{-1} = (1-t) F_0^{-1} + t F_1^{-1}; returns s_h * dF_t/dx at x."""
+def inverse_cdf_density(q0, q1, t, x, levels=100001):
+    """F_t^{-1} = (1-t) F_0^{-1} + t F_1^{-1}; returns s_h * dF_t/dx at x.
+
+    The density is constant on each cell [F_t^{-1}(u_k), F_t^{-1}(u_k+1)] (mass 1/levels
+    spread over it), so it conserves mass exactly; interpolating between cell midpoints
+    instead smeared the long, light tail cells and moved the spread by ~2 %."""
     u = np.linspace(0.0, 1.0, levels)
     qt = (1.0 - t) * q0.quantile(u) + t * q1.quantile(u)
     qt = np.maximum.accumulate(qt)
-    # Density of the pushforward: du/dx along the interpolated quantile function.
-    mid = 0.5 * (qt[1:] + qt[:-1])
-    dens = np.diff(u) / np.maximum(np.diff(qt), 1e-300)
+    width = np.diff(qt)
+    dens = np.where(width > 0, np.diff(u) / np.where(width > 0, width, 1.0), 0.0)
+    cell = np.searchsorted(qt, np.asarray(x, float), side="right") - 1
+    inside = (cell >= 0) & (cell < dens.size)
     s_h = (1.0 - t) * q0.total + t * q1.total
-    return s_h * np.interp(x, mid, dens, left=0.0, right=0.0)
+    return s_h * np.where(inside, dens[np.clip(cell, 0, dens.size - 1)], 0.0)

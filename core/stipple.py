@@ -84,7 +84,7 @@ def stipple(image, count, *, iterations=30, seed=0, tolerance=0.01, supersample=
     return pts
 
 
-def pair(points_a, points_b, *, progress=None, cancel=None):
+def pair(points_a, points_b, *, max_seconds=None, progress=None, cancel=None):
     """Exact optimal assignment for equal counts: ``points_b[perm[i]]`` is the partner of
     ``points_a[i]`` (minimal total squared distance, hence collision-free straight paths).
     For unequal counts resample one side first (see ``resample``)."""
@@ -93,7 +93,7 @@ def pair(points_a, points_b, *, progress=None, cancel=None):
     if a.shape != b.shape:
         raise StippleError(f"pair needs equal counts: {a.shape[0]} and {b.shape[0]} stipples; "
                            "resample one side to the other's count first")
-    return transport.assign(a, b, progress=progress, cancel=cancel).perm
+    return transport.assign(a, b, max_seconds=max_seconds, progress=progress, cancel=cancel).perm
 
 
 def resample(points, count, seed=0):

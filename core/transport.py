@@ -4,6 +4,7 @@
 potentials ``u, v`` with ``u[i] + v[j] <= c[i, j]`` for every pair and equality on the
 plan: a certificate of optimality anyone can check.
 """
+import os
 import threading
 from dataclasses import dataclass
 
@@ -137,6 +138,31 @@ def _prepare(a, b, x, y, metric, p, periods, cost):
     return a, b, metric, x, y, None, periods_arr, p
 
 
+def available_memory():
+    """Bytes of memory available to a new allocation (Linux MemAvailable), or None if unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def memory_estimate(n, m, dim):
+    """Bytes the native solve will allocate: 48 candidate arcs of 16 B per source, ~64 B per
+    node of the spanning tree and k-d tree, point copies, the returned plan and duals, and
+    the coarse problems of the multiscale start (~1/7 more)."""
+    per_source = 48 * 16 + 64 + 16 * dim
+    per_target = 64 + 16 * dim
+    plan = (n + m) * (4 + 4 + 8 + 8 + 8)
+    return int((n * per_source + m * per_target + plan) * 8 / 7)
+
+
 # Problems at least this large (both sides) first solve a clustered copy of themselves.
 MULTISCALE_MIN = 2000
 CLUSTER_SIZE = 8
@@ -222,6 +248,12 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
     for name, lim in (("max_iterations", max_iterations), ("max_seconds", max_seconds)):
         if lim is not None and not lim > 0:
             raise TransportInputError(f"{name} must be > 0 or None, got {lim!r}")
+    need = memory_estimate(a.shape[0], b.shape[0], 0 if x is None else x.shape[1])
+    have = available_memory()
+    if have is not None and need > have:
+        raise TransportInputError(
+            f"a transport problem of {a.shape[0]} x {b.shape[0]} points needs about {need / 2**30:.2f} GiB "
+            f"of solver memory, but only {have / 2**30:.2f} GiB is available")
 
     # For |x - y|^2 the optimal plan depends only on <x_i, y_j>: translating and uniformly
     # scaling y leaves it unchanged. Matching y's mean and spread to x's makes each

@@ -90,3 +90,26 @@ def test_bad_stipple_operator_inputs(images):
         bpy.ops.di.animate_stipple_warp(image_a=images["a"], image_b=images["b"], count=10, frame_start=5, frame_end=5)
     with pytest.raises(RuntimeError, match="not found"):
         bpy.ops.di.image_to_stipples(filepath="/nonexistent.png", count=10)
+
+
+def test_preferences_supply_defaults_and_bound_the_solver(images, monkeypatch):
+    from displacement_interpolation.addon import prefs
+    monkeypatch.setattr(prefs._Defaults, "stipple_count", 123)
+    assert bpy.ops.di.image_to_stipples(filepath=images["a"], iterations=2) == {"FINISHED"}
+    assert len(bpy.data.objects["DI Stipples"].data.vertices) == 123
+    # An explicit count wins over the preference.
+    assert bpy.ops.di.image_to_stipples(filepath=images["a"], count=50, iterations=2) == {"FINISHED"}
+    assert len(bpy.data.objects["DI Stipples"].data.vertices) == 50
+    # A solver time limit that cannot be met stops the warp with an error and builds nothing.
+    monkeypatch.setattr(prefs._Defaults, "solver_time_limit", 1e-9)
+    before = {ob.name for ob in bpy.data.objects}
+    warp = bpy.data.objects.get("DI Stipple Warp")
+    verts_before = len(warp.data.vertices) if warp else None
+    with pytest.raises(RuntimeError, match="time limit"):
+        bpy.ops.di.animate_stipple_warp(image_a=images["a"], image_b=images["b"], count=3000, iterations=1,
+                                        frame_start=1, frame_end=11)
+    assert {ob.name for ob in bpy.data.objects} == before
+    warp = bpy.data.objects.get("DI Stipple Warp")
+    assert (len(warp.data.vertices) if warp else None) == verts_before
+    # Operators offer presets in the redo panel.
+    assert "PRESET" in bpy.types.DI_OT_animate_stipple_warp.bl_options

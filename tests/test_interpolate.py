@@ -58,8 +58,8 @@ def test_w2_is_interpolated(two_bumps):
         assert np.sqrt(transport.solve(wt, w1, pt.centers, p1.centers).cost) == pytest.approx((1 - t) * full, rel=1e-6)
 
 
-# The RBF route adds kernel width to the inverse-CDF result, so the bound is a few 1e-3.
-W2_1D_BOUND = 3e-3
+# The issue's bound: W2(DI, inverse CDF) <= 1e-3 of the support (measured ~4.5e-4 here).
+W2_1D_BOUND = 1e-3
 
 
 def test_1d_matches_inverse_cdf(two_bumps):
@@ -72,6 +72,47 @@ def test_1d_matches_inverse_cdf(two_bumps):
         qa = np.interp(u, np.cumsum(a) / a.sum(), q)
         qb = np.interp(u, np.cumsum(b) / b.sum(), q)
         assert np.sqrt(np.mean((qa - qb) ** 2)) <= W2_1D_BOUND * (q[-1] - q[0])
+
+
+def _peaks(h, q, floor):
+    inner = (q > 0.1) & (q < 0.9)
+    hi, qi = h[inner], q[inner]
+    k = np.flatnonzero((hi[1:-1] > hi[:-2]) & (hi[1:-1] >= hi[2:]) & (hi[1:-1] > floor))
+    return qi[k + 1]
+
+
+def test_constant_offset_needs_bands():
+    """Figure 5: a bump on a constant. One band moves the constant's mass and the result
+    blends; with 2 or 3 bands the bump itself translates to the middle."""
+    x = np.linspace(0, 1, 300)
+    f = 1.0 + gauss(x, 0.3, 0.04)
+    g = 1.0 + gauss(x, 0.7, 0.04)
+    q = np.linspace(0, 1, 1001)
+    one = DisplacementInterpolation(x, f, x, g, neighbor=6, bands=1).evaluate(0.5, q)
+    peaks = _peaks(one, q, 1.1)
+    assert len(peaks) == 2 and peaks[0] < 0.4 and peaks[1] > 0.6, f"1 band should blend, peaks {peaks}"
+    assert one[np.argmin(np.abs(q - 0.5))] < 1.1
+    for bands in (2, 3):
+        h = DisplacementInterpolation(x, f, x, g, neighbor=6, bands=bands).evaluate(0.5, q)
+        assert q[np.argmax(h)] == pytest.approx(0.5, abs=0.015), f"{bands} bands"
+        assert h.max() > 1.5, "the bump keeps most of its height"
+        for ghost in (0.3, 0.7):
+            assert h[np.argmin(np.abs(q - ghost))] < 1.1, f"{bands} bands leave no bump at {ghost}"
+        mass = h.sum() * (q[1] - q[0])
+        assert mass == pytest.approx(0.5 * (f.sum() + g.sum()) * (x[1] - x[0]), rel=2e-2)
+
+
+def test_signed_function_parts_move_separately():
+    x = np.linspace(0, 1, 300)
+    f = gauss(x, 0.25, 0.04) - 0.5 * gauss(x, 0.55, 0.04)
+    g = gauss(x, 0.45, 0.04) - 0.5 * gauss(x, 0.75, 0.04)
+    di = DisplacementInterpolation(x, f, x, g, neighbor=6)
+    q = np.linspace(0, 1, 2001)
+    for t in (0.25, 0.5, 0.75):
+        h = di.evaluate(t, q)
+        assert q[np.argmax(h)] == pytest.approx(0.25 + 0.2 * t, abs=0.01)
+        assert q[np.argmin(h)] == pytest.approx(0.55 + 0.2 * t, abs=0.01)
+        assert h.max() > 0.9 and h.min() < -0.45
 
 
 def test_sphere_bump_follows_great_circle():
@@ -123,3 +164,22 @@ def test_bad_interpolation_inputs():
         DisplacementInterpolation(x, np.ones(10), x, np.ones(10)).evaluate(1.5, x)
     with pytest.raises(ValueError, match="manifold must be"):
         DisplacementInterpolation(x, np.ones(10), x, np.ones(10), manifold="hyperbolic")
+
+
+def test_rbf_fit_residual_on_figure7_inputs():
+    """The paper reports ~1 % residuals; our sparse NNLS must reach <= 1 % on every input."""
+    import os
+    import sys
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "example_scenes"))
+    from figures import figure7_inputs, grid_points
+    from displacement_interpolation.core.interpolate import fit_rbf, kernel_values
+    from displacement_interpolation.core.manifold import make_manifold
+    plane = make_manifold("euclidean")
+    pts = grid_points(140)
+    for name, f, g, neighbor in figure7_inputs(140):
+        for img in (f, g):
+            fit = fit_rbf(plane, pts, img.ravel(), neighbor=neighbor)
+            assert fit.residual <= 0.01, f"{name}: residual {fit.residual:.4f}"
+            # The residual is what it says: recompute it from the weights.
+            approx = kernel_values(plane, fit.centers, fit.sigma, pts, 4.0) @ fit.weights
+            assert np.linalg.norm(approx - img.ravel()) / np.linalg.norm(img) == pytest.approx(fit.residual, abs=1e-6)

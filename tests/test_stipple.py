@@ -76,3 +76,21 @@ def test_bad_stipple_inputs():
         st.pair(np.zeros((3, 2)), np.zeros((4, 2)))
     with pytest.raises(st.StippleError, match="expected a 2-D"):
         st.density(np.zeros((2, 2, 2, 2)))
+
+
+def test_20k_warp_between_different_images_is_collision_free():
+    """The paper's claim at the size users want: an optimal 20k-stipple warp has positive
+    minimum separation over all t (0.04 px measured; stipple spacing ~3.6 px); the greedy
+    nearest-neighbour warp of the same stipples collides (separation exactly 0 for
+    thousands of pairs) and costs at least 1.5x the kinetic energy. Collision radius 0.01 px."""
+    a, b = shapes(512)
+    pa = st.stipple(a, 20000, iterations=6, seed=1)
+    pb = st.stipple(b, 20000, iterations=6, seed=2)
+    perm = st.pair(pa, pb)
+    assert np.unique(perm).size == 20000
+    sep, hits = st.min_separation(pa, pb[perm], radius=0.01)
+    assert sep > 0 and hits == 0, f"optimal warp: separation {sep}, {hits} collisions"
+    greedy = st.greedy_pair(pa, pb)
+    gsep, ghits = st.min_separation(pa, pb[greedy], radius=0.01)
+    assert ghits > 0 and gsep < sep
+    assert st.kinetic_energy(pa, pb[greedy]) / st.kinetic_energy(pa, pb[perm]) >= 1.5

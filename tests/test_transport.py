@@ -189,3 +189,13 @@ def test_progress_reports_pivots(rng):
     tr.solve(w, w, x, y, progress=lambda stage, frac, msg: seen.append((stage, msg)))
     assert seen and seen[0][0] == "transport"
     assert any("pivots" in msg and not msg.startswith("setup: 0") for _, msg in seen)
+
+
+def test_refuses_problems_larger_than_available_memory(monkeypatch, rng):
+    x = rng.random((3000, 2))
+    need = tr.memory_estimate(3000, 3000, 2)
+    monkeypatch.setattr(tr, "available_memory", lambda: need // 2)
+    with pytest.raises(tr.TransportInputError, match=r"3000 x 3000 points needs about .* GiB .* only .* GiB is available"):
+        tr.solve(np.ones(3000), np.ones(3000), x, x)
+    monkeypatch.setattr(tr, "available_memory", lambda: need)
+    assert tr.solve(np.ones(3000), np.ones(3000), x, x).cost == pytest.approx(0.0, abs=1e-12)
