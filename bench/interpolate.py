@@ -12,9 +12,9 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-sys.path.insert(0, os.path.join(HERE, "..", "example_scenes"))
+from common import machine, write_json  # noqa: E402  (bench/common, before example_scenes/ is on the path)
 
-from common import machine, write_json  # noqa: E402
+sys.path.append(os.path.join(HERE, "..", "example_scenes"))
 from figures import TIMES, figure7_inputs, grid_points  # noqa: E402
 
 from displacement_interpolation.core.interpolate import DisplacementInterpolation, fit_rbf  # noqa: E402
