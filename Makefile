@@ -57,6 +57,7 @@ extension: setup
 bench: setup
 	.venv/py311/bin/python bench/transport.py
 	.venv/py311/bin/python bench/interpolate.py
+	.venv/py311/bin/python bench/render_lamps.py
 
 sanitize: .venv/py311/.installed
 	rm -rf build/sanitize && mkdir -p build/sanitize

@@ -40,6 +40,9 @@ class DI_OT_animate_envmaps(jobs.JobOperator, bpy.types.Operator):
     count: IntProperty(name="Lights", default=64, min=1, max=5000)
     mode: EnumProperty(name="Mode", items=props.LIGHT_MODES, default="luminance")
     set_world: bpy.props.BoolProperty(name="Camera Sees Maps", default=True)
+    hybrid: bpy.props.BoolProperty(name="Hybrid", default=False, description=props.HYBRID_HELP)
+    hybrid_solid_angle: FloatProperty(name="Concentrated Solid Angle", default=0.02, min=1e-5, max=12.0,
+                                      description=props.HYBRID_ANGLE_HELP)
 
     def prepare(self, context):
         _default_count(self, context, "light_count")
@@ -50,6 +53,7 @@ class DI_OT_animate_envmaps(jobs.JobOperator, bpy.types.Operator):
                 new = self.maps.add()
                 new.filepath, new.frame = item.filepath, item.frame
             self.count, self.mode, self.set_world = st.light_count, st.light_mode, st.set_world
+            self.hybrid, self.hybrid_solid_angle = st.hybrid, st.hybrid_solid_angle
         entries = sorted(((m.frame, m.filepath) for m in self.maps), key=lambda e: e[0])
         if len(entries) < 2:
             raise ValueError("give at least two environment maps with frames")
@@ -59,20 +63,39 @@ class DI_OT_animate_envmaps(jobs.JobOperator, bpy.types.Operator):
         loaded = [sun_lamps.read_map(path) for _, path in entries]
         names = [path for _, path in entries]
         count, mode, limit = self.count, self.mode, prefs.time_limit(context)
-        self._images, self._frames = [img for img, _ in loaded], frames
+        hybrid, solid_angle = self.hybrid, self.hybrid_solid_angle
+        self._images, self._frames, self._names = [img for img, _ in loaded], frames, names
 
         def work(progress, cancel):
+            residuals, sources = [], []
+            for (_, px), name in zip(loaded, names):
+                if hybrid:  # only the concentrated part becomes lamps; the rest stays in the world
+                    px, rest, _ = envmap.split_concentrated(px, solid_angle, name=name)
+                    residuals.append(rest)
+                sources.append(px)
             sets = [envmap.extract_lights(px, count, mode, name=name, progress=progress, cancel=cancel)
-                    for (_, px), name in zip(loaded, names)]
-            return envmap.interpolate_sequence(sets, max_seconds=limit, progress=progress, cancel=cancel)
+                    for px, name in zip(sources, names)]
+            return envmap.interpolate_sequence(sets, max_seconds=limit, progress=progress, cancel=cancel), residuals
 
         return work
 
-    def finish(self, context, paths):
+    def finish(self, context, result):
+        paths, residuals = result
         coll = sun_lamps.build_animated_lamps(context.scene, paths, self._frames)
-        if self.set_world:
+        if residuals:
+            import os
+            lighting = [sun_lamps.residual_image(f"DI Residual {os.path.basename(n)}", r)
+                        for n, r in zip(self._names, residuals)]
+            try:
+                sun_lamps.build_world(context.scene, self._images, self._frames, lighting_images=lighting)
+            except BaseException:
+                for img in lighting:
+                    bpy.data.images.remove(img)
+                raise
+        elif self.set_world:
             sun_lamps.build_world(context.scene, self._images, self._frames)
-        return f"{paths.lamps} lamps keyed over frames {self._frames[0]}-{self._frames[-1]} in '{coll.name}'"
+        kind = "hybrid: lamps for the concentrated light, residual maps in the world" if residuals else "lamps"
+        return f"{paths.lamps} lamps keyed over frames {self._frames[0]}-{self._frames[-1]} in '{coll.name}' ({kind})"
 
 
 def _default_count(op, context, name):
@@ -96,10 +119,16 @@ class DI_OT_image_to_stipples(jobs.JobOperator, bpy.types.Operator):
     iterations: IntProperty(name="Lloyd Iterations", default=30, min=0, max=500)
     seed: IntProperty(name="Seed", default=0, min=0)
     dot_radius: FloatProperty(name="Dot Radius (px)", default=0.0, min=0.0, description="0: from the stipple spacing")
+    size_variation: FloatProperty(name="Size Variation", default=0.0, min=0.0, max=1.0,
+                                  description="Dots grow with the local darkness (0: all dots equal)")
+    shape: EnumProperty(name="Shape", default="DOTS", items=[
+        ("DOTS", "Dots", "Round dots"),
+        ("LINES", "Lines", "Short strokes along the image's structure (structure tensor)")])
 
     def prepare(self, context):
         _default_count(self, context, "stipple_count")
         px = stipples.read_image(self.filepath)
+        self._pixels = px
         self._size = (px.shape[1], px.shape[0])
         count, iterations, seed = self.count, self.iterations, self.seed
         return lambda progress, cancel: stipple.stipple(px, count, iterations=iterations, seed=seed,
@@ -107,7 +136,9 @@ class DI_OT_image_to_stipples(jobs.JobOperator, bpy.types.Operator):
 
     def finish(self, context, pts):
         radius = self.dot_radius or _auto_radius(self._size, self.count)
-        coll = stipples.build(context.scene, "DI Stipples", pts, self._size, radius)
+        radius = stipple.dot_radii(self._pixels, pts, radius, self.size_variation)
+        angles = stipple.orientations(self._pixels, pts) if self.shape == "LINES" else None
+        coll = stipples.build(context.scene, "DI Stipples", pts, self._size, radius, angles=angles)
         return f"{len(pts)} stipples in '{coll.name}'"
 
 
@@ -124,6 +155,8 @@ class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
     seed: IntProperty(name="Seed", default=0, min=0)
     frame_start: IntProperty(name="Start", default=1)
     frame_end: IntProperty(name="End", default=100)
+    size_variation: FloatProperty(name="Size Variation", default=0.0, min=0.0, max=1.0,
+                                  description="Dots grow with the local darkness and blend to their partner's size")
 
     def prepare(self, context):
         _default_count(self, context, "stipple_count")
@@ -137,18 +170,23 @@ class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
         self._size = (pa.shape[1], pa.shape[0])
         count, iterations, seed, limit = self.count, self.iterations, self.seed, prefs.time_limit(context)
 
+        variation, radius = self.size_variation, _auto_radius(self._size, count)
+
         def work(progress, cancel):
             a = stipple.stipple(pa, count, iterations=iterations, seed=seed, progress=progress, cancel=cancel)
-            b = stipple.stipple(pb, count, iterations=iterations, seed=seed + 1, progress=progress, cancel=cancel)
-            b = b * (pa.shape[1] / pb.shape[1])  # in image A's pixel frame
-            return a, b[stipple.pair(a, b, max_seconds=limit, progress=progress, cancel=cancel)]
+            b_own = stipple.stipple(pb, count, iterations=iterations, seed=seed + 1, progress=progress, cancel=cancel)
+            ra = stipple.dot_radii(pa, a, radius, variation)
+            rb = stipple.dot_radii(pb, b_own, radius, variation)
+            b = b_own * (pa.shape[1] / pb.shape[1])  # in image A's pixel frame
+            perm = stipple.pair(a, b, max_seconds=limit, progress=progress, cancel=cancel)
+            return a, b[perm], ra, rb[perm]
 
         return work
 
     def finish(self, context, result):
-        a, b = result
-        coll = stipples.build(context.scene, "DI Stipple Warp", a, self._size, _auto_radius(self._size, self.count),
-                              b, (self.frame_start, self.frame_end))
+        a, b, ra, rb = result
+        coll = stipples.build(context.scene, "DI Stipple Warp", a, self._size, ra, b,
+                              (self.frame_start, self.frame_end), radius_b=rb)
         return f"{self.count} stipples warp over frames {self.frame_start}-{self.frame_end} in '{coll.name}'"
 
 

@@ -12,6 +12,9 @@ def draw_envmap(layout, scene):
     col.prop(st, "light_count")
     col.prop(st, "light_mode")
     col.prop(st, "set_world")
+    col.prop(st, "hybrid")
+    if st.hybrid:
+        col.prop(st, "hybrid_solid_angle")
     op = col.operator("di.envmap_to_lights")
     if st.envmaps:
         op.filepath = st.envmaps[0].filepath

@@ -1,12 +1,18 @@
 """Scene settings shown in the panels (operators also take them as arguments)."""
 import bpy
-from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, IntProperty, PointerProperty,
-                       StringProperty)
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty,
+                       PointerProperty, StringProperty)
 
 LIGHT_MODES = [
     ("luminance", "Luminance", "Transport by luminance; each lamp keeps and blends its colour"),
     ("per_channel", "Per Channel", "R, G and B transported separately (the paper); pure-colour lamps"),
 ]
+
+
+HYBRID_HELP = ("Only the concentrated light (sun, bright sources) becomes moving lamps; the rest of each map "
+               "stays in the world as a residual image, cross-faded (renders close to a single-sun scene)")
+HYBRID_ANGLE_HELP = ("Solid angle in steradians covered by the brightest pixels that define the concentrated "
+                     "part (0.02 sr: a cap of about 4.5 degrees)")
 
 
 class DI_EnvmapKey(bpy.types.PropertyGroup):
@@ -21,6 +27,9 @@ class DI_Settings(bpy.types.PropertyGroup):
     light_mode: EnumProperty(name="Mode", items=LIGHT_MODES, default="luminance")
     set_world: BoolProperty(name="Camera Sees Maps", default=True,
                             description="World shows the cross-faded maps to the camera; lamps do the lighting")
+    hybrid: BoolProperty(name="Hybrid", default=False, description=HYBRID_HELP)
+    hybrid_solid_angle: FloatProperty(name="Concentrated Solid Angle", default=0.02, min=1e-5, max=12.0,
+                                      description=HYBRID_ANGLE_HELP)
     stipple_image_a: StringProperty(name="Image A", subtype="FILE_PATH")
     stipple_image_b: StringProperty(name="Image B", subtype="FILE_PATH")
     stipple_count: IntProperty(name="Stipples", default=4000, min=1, max=100000)

@@ -10,6 +10,8 @@ from . import keys, scene_data
 
 ROLE_STIPPLES = "stipples"
 NODE_GROUP = "DI Stipple Dots"
+MIX_SOCKET = "Radius Mix"  # modifier input, keyed 0 -> 1 with the warp: radius -> radius_b
+LINES_SOCKET = "Lines"     # modifier input: instance short lines along the "angle" attribute
 
 
 def read_image(path):
@@ -47,6 +49,9 @@ def dot_group():
         return ng
     ng = scene_data.tag(bpy.data.node_groups.new(NODE_GROUP, "GeometryNodeTree"), ROLE_STIPPLES)
     ng.interface.new_socket(name="Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    mix_socket = ng.interface.new_socket(name=MIX_SOCKET, in_out="INPUT", socket_type="NodeSocketFloat")
+    mix_socket.default_value, mix_socket.min_value, mix_socket.max_value = 0.0, 0.0, 1.0
+    ng.interface.new_socket(name=LINES_SOCKET, in_out="INPUT", socket_type="NodeSocketBool")
     ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
     n = ng.nodes
     gin, gout = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
@@ -54,22 +59,59 @@ def dot_group():
     circle.fill_type = "NGON"
     circle.inputs["Vertices"].default_value = 12
     circle.inputs["Radius"].default_value = 1.0
-    radius = n.new("GeometryNodeInputNamedAttribute")
-    radius.data_type = "FLOAT"
-    radius.inputs["Name"].default_value = "radius"
+    line = n.new("GeometryNodeMeshGrid")  # a stroke 3 radii long, 0.5 wide
+    line.inputs["Size X"].default_value = 3.0
+    line.inputs["Size Y"].default_value = 0.5
+    line.inputs["Vertices X"].default_value = 2
+    line.inputs["Vertices Y"].default_value = 2
+    shape = n.new("GeometryNodeSwitch")
+    shape.input_type = "GEOMETRY"
+    ng.links.new(gin.outputs[LINES_SOCKET], shape.inputs["Switch"])
+    ng.links.new(circle.outputs["Mesh"], shape.inputs["False"])
+    ng.links.new(line.outputs["Mesh"], shape.inputs["True"])
+    angle = n.new("GeometryNodeInputNamedAttribute")
+    angle.data_type = "FLOAT"
+    angle.inputs["Name"].default_value = "angle"
+    euler = n.new("ShaderNodeCombineXYZ")
+    ng.links.new(angle.outputs["Attribute"], euler.inputs["Z"])
+    # Dot radius per stipple: its "radius" attribute, blended towards "radius_b" (the
+    # partner's size in a warp) by the keyed modifier input.
+    radii = []
+    for name in ("radius", "radius_b"):
+        attr = n.new("GeometryNodeInputNamedAttribute")
+        attr.data_type = "FLOAT"
+        attr.inputs["Name"].default_value = name
+        radii.append(attr)
+    mix = n.new("ShaderNodeMix")
+    mix.data_type = "FLOAT"
+    ng.links.new(gin.outputs[MIX_SOCKET], mix.inputs["Factor"])
+    ng.links.new(radii[0].outputs["Attribute"], mix.inputs["A"])
+    ng.links.new(radii[1].outputs["Attribute"], mix.inputs["B"])
+    store = n.new("GeometryNodeStoreNamedAttribute")  # the blended radius, readable on the mesh
+    store.data_type = "FLOAT"
+    store.domain = "POINT"
+    store.inputs["Name"].default_value = "radius_now"
+    ng.links.new(gin.outputs[0], store.inputs["Geometry"])
+    ng.links.new(mix.outputs["Result"], store.inputs["Value"])
     inst = n.new("GeometryNodeInstanceOnPoints")
     join = n.new("GeometryNodeJoinGeometry")
     mat = n.new("GeometryNodeSetMaterial")
     mat.inputs["Material"].default_value = dot_material()
-    ng.links.new(gin.outputs[0], inst.inputs["Points"])
-    ng.links.new(circle.outputs["Mesh"], inst.inputs["Instance"])
-    ng.links.new(radius.outputs["Attribute"], inst.inputs["Scale"])
+    ng.links.new(store.outputs[0], inst.inputs["Points"])
+    ng.links.new(shape.outputs[0], inst.inputs["Instance"])
+    ng.links.new(euler.outputs["Vector"], inst.inputs["Rotation"])
+    ng.links.new(mix.outputs["Result"], inst.inputs["Scale"])
     ng.links.new(inst.outputs["Instances"], mat.inputs["Geometry"])
     # The stipple vertices stay in the output too, so the evaluated mesh holds them.
     ng.links.new(mat.outputs["Geometry"], join.inputs[0])
-    ng.links.new(gin.outputs[0], join.inputs[0])
+    ng.links.new(store.outputs[0], join.inputs[0])
     ng.links.new(join.outputs[0], gout.inputs[0])
     return ng
+
+
+def _socket_id(group, name):
+    return next(i.identifier for i in group.interface.items_tree
+                if getattr(i, "name", None) == name and i.in_out == "INPUT")
 
 
 def dot_material():
@@ -84,26 +126,38 @@ def dot_material():
     return mat
 
 
-def build(scene, name, points_a, size, radius, points_b=None, frames=None):
+def build(scene, name, points_a, size, radius, points_b=None, frames=None, radius_b=None, angles=None):
     """One object: vertices at points_a; with points_b, an absolute shape key moves each
-    vertex on its straight line to points_b between frames[0] and frames[1]."""
+    vertex on its straight line to points_b between frames[0] and frames[1]. ``radius``
+    (pixels) is one value or one per stipple; ``radius_b`` the partners' radii, reached at
+    frames[1] through the keyed modifier input. With ``angles`` (radians, in the plane) the
+    stipples are drawn as short lines along them."""
     verts_a = to_plane(points_a, size)
     verts_b = None if points_b is None else to_plane(points_b, size)
-    dot = radius * 2.0 / max(size)
+    px_to_plane = 2.0 / max(size)
+    dot = np.broadcast_to(np.asarray(radius, float) * px_to_plane, (len(verts_a),))
+    dot_b = dot if radius_b is None else np.broadcast_to(np.asarray(radius_b, float) * px_to_plane, (len(verts_a),))
 
     def stipples(coll):
         mesh = scene_data.tag(bpy.data.meshes.new(name), ROLE_STIPPLES)
         mesh.vertices.add(len(verts_a))
         mesh.vertices.foreach_set("co", verts_a.astype(np.float32).ravel())
-        attr = mesh.attributes.new("radius", "FLOAT", "POINT")
-        attr.data.foreach_set("value", np.full(len(verts_a), dot, np.float32))
+        for attr_name, values in (("radius", dot), ("radius_b", dot_b)):
+            attr = mesh.attributes.new(attr_name, "FLOAT", "POINT")
+            attr.data.foreach_set("value", np.ascontiguousarray(values, np.float32))
         mesh.update()
         ob = scene_data.tag(bpy.data.objects.new(name, mesh), ROLE_STIPPLES)
         coll.objects.link(ob)
         mod = ob.modifiers.new("Stipple Dots", "NODES")
         mod.node_group = dot_group()
+        if angles is not None:
+            attr = mesh.attributes.new("angle", "FLOAT", "POINT")
+            attr.data.foreach_set("value", np.ascontiguousarray(angles, np.float32))
+            mod[_socket_id(mod.node_group, LINES_SOCKET)] = True
         if verts_b is None:
             return
+        keys.set_keys(ob, f'modifiers["{mod.name}"]["{_socket_id(mod.node_group, MIX_SOCKET)}"]', 0, frames, [0.0, 1.0])
+        scene_data.tag(ob.animation_data.action, ROLE_STIPPLES)
         ob.shape_key_add(name="Source", from_mix=False)
         target = ob.shape_key_add(name="Target", from_mix=False)
         target.data.foreach_set("co", verts_b.astype(np.float32).ravel())

@@ -94,9 +94,49 @@ def _build(scene, paths, frames, name):
     return scene_data.replace_collection(scene, ROLE_LAMPS, lamps)
 
 
-def build_world(scene, images, frames, lamps_light_the_scene=True):
-    """A world of our own: the camera sees the maps cross-faded over the key frames; all other
-    rays see black when the lamps carry the lighting (so light is not counted twice)."""
+ROLE_RESIDUAL = "residual"
+
+
+def residual_image(name, pixels):
+    """A float image holding a residual map (top row first), packed into the .blend as EXR
+    so a render farm without the add-on or the source files renders it the same."""
+    h, w = pixels.shape[:2]
+    img = scene_data.tag(bpy.data.images.new(name, w, h, alpha=False, float_buffer=True), ROLE_RESIDUAL)
+    rgba = np.ones((h, w, 4), np.float32)
+    rgba[..., :3] = pixels[::-1]  # Blender rows are bottom-up
+    img.pixels.foreach_set(rgba.ravel())
+    img.file_format = "OPEN_EXR"
+    img.pack()
+    return img
+
+
+def _crossfade(nt, coord, images, frames, action):
+    """Background shaders of each image, mixed over the key frames; returns the shader socket."""
+    current = None
+    for k, img in enumerate(images):
+        tex = nt.nodes.new("ShaderNodeTexEnvironment")
+        tex.image = img
+        nt.links.new(coord.outputs["Generated"], tex.inputs["Vector"])
+        bg = nt.nodes.new("ShaderNodeBackground")
+        nt.links.new(tex.outputs["Color"], bg.inputs["Color"])
+        if current is None:
+            current = bg.outputs["Background"]
+            continue
+        mix = nt.nodes.new("ShaderNodeMixShader")
+        nt.links.new(current, mix.inputs[1])
+        nt.links.new(bg.outputs["Background"], mix.inputs[2])
+        mix.inputs[0].default_value = 0.0
+        if frames is not None:
+            keys.set_keys(nt, f'nodes["{mix.name}"].inputs[0].default_value', 0,
+                          [frames[k - 1], frames[k]], [0.0, 1.0], action_name=action)
+        current = mix.outputs["Shader"]
+    return current
+
+
+def build_world(scene, images, frames, lamps_light_the_scene=True, lighting_images=None):
+    """A world of our own: the camera sees the maps cross-faded over the key frames. When the
+    lamps carry the lighting, all other rays see black (so light is not counted twice), or
+    with ``lighting_images`` (hybrid lighting) the residual maps, cross-faded the same way."""
     world = scene_data.tag(bpy.data.worlds.new("DI World"), ROLE_WORLD)
     try:
         world.use_nodes = True
@@ -104,31 +144,18 @@ def build_world(scene, images, frames, lamps_light_the_scene=True):
         nt.nodes.clear()
         out = nt.nodes.new("ShaderNodeOutputWorld")
         coord = nt.nodes.new("ShaderNodeTexCoord")
-        current = None
-        for k, img in enumerate(images):
-            tex = nt.nodes.new("ShaderNodeTexEnvironment")
-            tex.image = img
-            nt.links.new(coord.outputs["Generated"], tex.inputs["Vector"])
-            bg = nt.nodes.new("ShaderNodeBackground")
-            nt.links.new(tex.outputs["Color"], bg.inputs["Color"])
-            if current is None:
-                current = bg.outputs["Background"]
-                continue
-            mix = nt.nodes.new("ShaderNodeMixShader")
-            nt.links.new(current, mix.inputs[1])
-            nt.links.new(bg.outputs["Background"], mix.inputs[2])
-            mix.inputs[0].default_value = 0.0
-            if frames is not None:
-                keys.set_keys(nt, f'nodes["{mix.name}"].inputs[0].default_value', 0,
-                              [frames[k - 1], frames[k]], [0.0, 1.0], action_name="DI World fade")
-            current = mix.outputs["Shader"]
-        if lamps_light_the_scene:
+        current = _crossfade(nt, coord, images, frames, "DI World fade")
+        if lamps_light_the_scene or lighting_images:
+            if lighting_images:
+                other = _crossfade(nt, coord, lighting_images, frames, "DI World fade")
+            else:
+                black = nt.nodes.new("ShaderNodeBackground")
+                black.inputs["Strength"].default_value = 0.0
+                other = black.outputs["Background"]
             path = nt.nodes.new("ShaderNodeLightPath")
-            black = nt.nodes.new("ShaderNodeBackground")
-            black.inputs["Strength"].default_value = 0.0
             gate = nt.nodes.new("ShaderNodeMixShader")
             nt.links.new(path.outputs["Is Camera Ray"], gate.inputs[0])
-            nt.links.new(black.outputs["Background"], gate.inputs[1])
+            nt.links.new(other, gate.inputs[1])
             nt.links.new(current, gate.inputs[2])
             current = gate.outputs["Shader"]
         nt.links.new(current, out.inputs["Surface"])
@@ -141,4 +168,8 @@ def build_world(scene, images, frames, lamps_light_the_scene=True):
     scene.world = world
     if old is not None and scene_data.owned(old, ROLE_WORLD) and old.users == 0:
         bpy.data.worlds.remove(old)
+    # Residual images of earlier runs that nothing uses any more.
+    for img in list(bpy.data.images):
+        if scene_data.owned(img, ROLE_RESIDUAL) and img.users == 0:
+            bpy.data.images.remove(img)
     return world

@@ -1,4 +1,5 @@
-"""Cycles render time per frame with 1, K and N sun lamps, light tree on and off.
+"""Cycles render time per frame with 1, K and N sun lamps, light tree on and off, against
+the map itself as world lighting and hybrid lighting (K lamps + residual world).
 
     python bench/render_lamps.py [--size 160x90] [--samples 16]
 
@@ -41,17 +42,35 @@ def main():
     scene.camera = cam
     path = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world", "sunrise.exr")
     rows = []
-    print(f"{'lamps':>6} {'light tree':>10} {'s/frame':>8}")
-    for count in args.counts:
-        bpy.ops.di.envmap_to_lights(filepath=path, count=count)
+    print(f"{'lighting':>36} {'light tree':>10} {'s/frame':>8}")
+
+    def time_render(label):
         for tree in (True, False):
             scene.cycles.use_light_tree = tree
-            scene.render.filepath = "/tmp/di_render_bench.png"
             t0 = time.perf_counter()
             bpy.ops.render.render(write_still=False)
             secs = time.perf_counter() - t0
-            rows.append({"lamps": count, "light_tree": tree, "seconds": secs})
-            print(f"{count:6d} {str(tree):>10} {secs:8.2f}", flush=True)
+            rows.append({"lighting": label, "light_tree": tree, "seconds": secs})
+            print(f"{label:>36} {str(tree):>10} {secs:8.2f}", flush=True)
+
+    for count in args.counts:
+        bpy.ops.di.envmap_to_lights(filepath=path, count=count)
+        time_render(f"{count} sun lamps")
+    from displacement_interpolation.addon import scene_data, sun_lamps
+    sunset = path.replace("sunrise.exr", "sunset.exr")
+    maps = [{"name": "0", "filepath": path, "frame": 1}, {"name": "1", "filepath": sunset, "frame": 2}]
+    bpy.ops.di.animate_envmaps(maps=maps, count=16, hybrid=True)
+    scene.frame_set(1)
+    time_render("hybrid: 16 lamps + residual world")
+    # The map itself as the only light (what the lamps replace).
+    scene_data.find_owned_collection(scene, sun_lamps.ROLE_LAMPS).hide_render = True
+    world = bpy.data.worlds.new("Map only")
+    world.use_nodes = True
+    tex = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
+    tex.image = bpy.data.images.load(path, check_existing=True)
+    world.node_tree.links.new(tex.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
+    scene.world = world
+    time_render("map as world light")
     write_json("render_lamps.json", {"machine": machine(), "size": args.size, "samples": args.samples, "rows": rows})
 
 

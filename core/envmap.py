@@ -289,6 +289,31 @@ def extract_lights(image, count=300, mode="luminance", *, name="environment map"
     return lights
 
 
+def split_concentrated(image, solid_angle=0.02, *, name="environment map"):
+    """Hybrid lighting: split a map into its concentrated part (the sun and other bright
+    sources, to become moving lamps) and a residual that stays in the world.
+
+    The threshold tau is the luminance above which the brightest pixels cover ``solid_angle``
+    steradians (default 0.02 sr, a cap of ~4.5 degrees radius); each pixel brighter than tau
+    keeps tau in the residual and gives the excess to the concentrated part, colour kept.
+    concentrated + residual == image exactly, so no energy is lost or counted twice.
+    Returns (concentrated, residual, tau)."""
+    if not (np.isfinite(solid_angle) and 0 < solid_angle < 4 * np.pi):
+        raise EnvmapError(f"solid_angle must be in (0, 4 pi) steradians, got {solid_angle!r}")
+    img, _ = validate(image, name)
+    h, w = img.shape[:2]
+    lum = img @ LUMA
+    omega = np.broadcast_to(pixel_solid_angles(h, w), (h, w))
+    order = np.argsort(lum, axis=None)[::-1]
+    covered = np.cumsum(omega.ravel()[order])
+    k = int(np.searchsorted(covered, solid_angle))
+    tau = float(lum.ravel()[order[min(k, order.size - 1)]])
+    scale = np.where(lum > tau, tau / np.where(lum > 0, lum, 1.0), 1.0)[..., None]
+    residual = img * scale
+    concentrated = img - residual
+    return concentrated, residual, tau
+
+
 def irradiance(directions, power, normals):
     """Diffuse irradiance E(n) = sum power * max(0, n . d), per channel: (normals, 3)."""
     cosines = np.maximum(normals @ np.asarray(directions).T, 0.0)

@@ -84,6 +84,44 @@ def stipple(image, count, *, iterations=30, seed=0, tolerance=0.01, supersample=
     return pts
 
 
+def dot_radii(image, points, radius, variation=0.5, *, gamma=1.0, contrast=1.0, invert=False):
+    """Per-stipple dot radius from the local darkness: radius * (1 - variation + variation *
+    d / mean(d)), d the stipple density at each point (its pixel). variation 0 gives equal
+    dots; 1 makes dots in the darkest parts largest and dots on white vanish."""
+    if not (0.0 <= variation <= 1.0):
+        raise StippleError(f"variation must be between 0 and 1, got {variation!r}")
+    rho = density(image, gamma=gamma, contrast=contrast, invert=invert)
+    pts = np.asarray(points, float)
+    h, w = rho.shape
+    col = np.clip(pts[:, 0].astype(int), 0, w - 1)
+    row = np.clip(pts[:, 1].astype(int), 0, h - 1)
+    d = rho[row, col]
+    mean = float(d.mean()) if d.size and d.mean() > 0 else 1.0
+    return radius * np.maximum(1.0 - variation + variation * d / mean, 0.0)
+
+
+def orientations(image, points, scale=2.0, *, gamma=1.0, contrast=1.0, invert=False):
+    """Angle (radians, counter-clockwise from +x in the image plane with y up) along which a
+    line stipple at each point should lie: the direction of least change of the density,
+    from its structure tensor smoothed over ``scale`` pixels (along edges and stripes).
+    Where the image is flat the angle is 0."""
+    from scipy.ndimage import gaussian_filter
+    rho = density(image, gamma=gamma, contrast=contrast, invert=invert)
+    gy, gx = np.gradient(rho)           # rows go down the image
+    gy = -gy                             # y up, as in the plane the stipples are shown in
+    jxx = gaussian_filter(gx * gx, scale)
+    jyy = gaussian_filter(gy * gy, scale)
+    jxy = gaussian_filter(gx * gy, scale)
+    # Dominant gradient direction: 0.5 atan2(2 Jxy, Jxx - Jyy); lines run across it.
+    across = 0.5 * np.arctan2(2.0 * jxy, jxx - jyy)
+    pts = np.asarray(points, float)
+    h, w = rho.shape
+    col = np.clip(pts[:, 0].astype(int), 0, w - 1)
+    row = np.clip(pts[:, 1].astype(int), 0, h - 1)
+    flat = (jxx + jyy)[row, col] <= 1e-12
+    return np.where(flat, 0.0, across[row, col] + 0.5 * np.pi)
+
+
 def pair(points_a, points_b, *, max_seconds=None, progress=None, cancel=None):
     """Exact optimal assignment for equal counts: ``points_b[perm[i]]`` is the partner of
     ``points_a[i]`` (minimal total squared distance, hence collision-free straight paths).
@@ -146,30 +184,32 @@ def _closest_approach(a, da, i, j):
     return np.linalg.norm(r0 + t[:, None] * dv, axis=1), t
 
 
-def min_separation(points_a, points_b_paired, *, radius=None, slices=32):
+def min_separation(points_a, points_b_paired, *, radius=None, slices=None):
     """Exact minimum distance between any two stipples over t in [0, 1] when every stipple
     moves on its straight line. With ``radius``, also counts the pairs that come closer than
     it (collisions). Returns (min_distance, collisions).
 
     Pruned with KD-trees at ``slices`` times: a pair can only come closer than a bound U if,
-    at the nearest slice, it is within U + (max relative speed) * dt / 2."""
+    at the nearest slice, it is within U + (max relative speed) * dt / 2. By default there
+    are enough slices that this margin is about half the stipple spacing (32 to 1024)."""
     a = np.asarray(points_a, float)
     b = np.asarray(points_b_paired, float)
-    if len(a) < 2:
+    n = len(a)
+    if n < 2:
         return float("inf"), 0
     da = b - a
     vmax = 2.0 * float(np.max(np.linalg.norm(da, axis=1)))
+    if slices is None:
+        spacing = float(np.median(cKDTree(a).query(a, k=2)[0][:, 1]))
+        slices = int(np.clip(np.ceil(vmax / max(spacing, 1e-300)), 32, 1024))
     times = np.linspace(0.0, 1.0, slices + 1)
     upper = min(float(cKDTree(a + t * da).query(a + t * da, k=2)[0][:, 1].min()) for t in times[::max(slices // 4, 1)])
     bound = max(upper, radius or 0.0)
     reach = bound + vmax * 0.5 / slices
-    pairs = set()
-    for t in times:
-        found = cKDTree(a + t * da).query_pairs(reach, output_type="ndarray")
-        pairs.update(map(tuple, found))
-    if not pairs:
+    keys = [cKDTree(a + t * da).query_pairs(reach, output_type="ndarray") for t in times]
+    keys = np.unique(np.concatenate([k[:, 0].astype(np.int64) * n + k[:, 1] for k in keys if len(k)] or [np.zeros(0, np.int64)]))
+    if keys.size == 0:
         return upper, 0
-    ij = np.array(sorted(pairs))
-    dist, _ = _closest_approach(a, da, ij[:, 0], ij[:, 1])
+    dist, _ = _closest_approach(a, da, keys // n, keys % n)
     collisions = int(np.sum(dist < radius)) if radius is not None else 0
     return float(min(dist.min(), upper)), collisions

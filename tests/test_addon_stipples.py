@@ -113,3 +113,61 @@ def test_preferences_supply_defaults_and_bound_the_solver(images, monkeypatch):
     assert (len(warp.data.vertices) if warp else None) == verts_before
     # Operators offer presets in the redo panel.
     assert "PRESET" in bpy.types.DI_OT_animate_stipple_warp.bl_options
+
+
+def _gradient_png(path):
+    h, w = 96, 96
+    img = bpy.data.images.new("gradient", w, h)
+    px = np.ones((h, w, 4), np.float32)
+    px[..., :3] = np.linspace(0.0, 0.9, w)[None, :, None]  # dark on the left, light on the right
+    img.pixels.foreach_set(px.ravel())
+    img.filepath_raw = path
+    img.file_format = "PNG"
+    img.save()
+    bpy.data.images.remove(img)
+    return path
+
+
+def test_dot_sizes_follow_darkness_and_blend_in_a_warp(images, tmp_path):
+    grad = _gradient_png(str(tmp_path / "gradient.png"))
+    assert bpy.ops.di.image_to_stipples(filepath=grad, count=300, iterations=4, size_variation=1.0) == {"FINISHED"}
+    ob = bpy.data.objects["DI Stipples"]
+    r = np.empty(300, np.float32)
+    ob.data.attributes["radius"].data.foreach_get("value", r)
+    co = np.empty(900, np.float32)
+    ob.data.vertices.foreach_get("co", co)
+    x = co.reshape(-1, 3)[:, 0]
+    assert np.corrcoef(x, r)[0, 1] < -0.9, "dots are larger where the image is darker"
+    assert bpy.ops.di.animate_stipple_warp(image_a=grad, image_b=images["a"], count=300, iterations=4,
+                                           frame_start=1, frame_end=21, size_variation=1.0) == {"FINISHED"}
+    warp = bpy.data.objects["DI Stipple Warp"]
+    ra, rb = np.empty(300, np.float32), np.empty(300, np.float32)
+    warp.data.attributes["radius"].data.foreach_get("value", ra)
+    warp.data.attributes["radius_b"].data.foreach_get("value", rb)
+    assert np.abs(ra - rb).max() > 1e-3  # the disc's dots are all equal, the gradient's are not
+    for frame in (1, 6, 21):
+        bpy.context.scene.frame_set(frame)
+        me = warp.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+        now = np.empty(len(me.vertices), np.float32)
+        me.attributes["radius_now"].data.foreach_get("value", now)
+        t = (frame - 1) / 20
+        assert np.abs(now[:300] - ((1 - t) * ra + t * rb)).max() < 1e-6
+
+
+def test_line_stipples_lie_along_the_structure(images, tmp_path):
+    grad = _gradient_png(str(tmp_path / "gradient.png"))  # varies along x: lines run vertically
+    assert bpy.ops.di.image_to_stipples(filepath=grad, count=200, iterations=3, shape="LINES") == {"FINISHED"}
+    ob = bpy.data.objects["DI Stipples"]
+    ang = np.empty(200, np.float32)
+    ob.data.attributes["angle"].data.foreach_get("value", ang)
+    assert np.all(np.abs(np.cos(ang)) < 0.05)
+    mod = ob.modifiers["Stipple Dots"]
+    lines = next(i.identifier for i in mod.node_group.interface.items_tree if getattr(i, "name", "") == "Lines")
+    assert mod[lines] is True or mod[lines] == 1
+    # Geometry nodes instance one 4-vertex stroke per stipple, turned by its angle.
+    dg = bpy.context.evaluated_depsgraph_get()
+    strokes = [(inst.matrix_world.copy(), len(inst.object.data.vertices)) for inst in dg.object_instances
+               if inst.is_instance and inst.parent is not None and inst.parent.original == ob]
+    assert len(strokes) == 200 and all(nv == 4 for _, nv in strokes)
+    turned = np.array([m.to_3x3().col[0].normalized()[:2] for m, _ in strokes])  # the stroke's long axis
+    assert np.all(np.abs(turned[:, 0]) < 0.05)

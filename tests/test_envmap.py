@@ -139,3 +139,26 @@ def test_bad_maps_name_the_problem(tmp_path):
         em.validate(img, clean=False)
     cleaned, warnings = em.validate(img)
     assert cleaned[0, 0, 0] == 0 and "1 NaN" in warnings[0]
+
+
+def test_split_concentrated_is_exact_and_keeps_the_sun():
+    from displacement_interpolation.core import envmap as em
+    h, w = 128, 256
+    img = np.full((h, w, 3), 0.2)
+    img[30:33, 60:63] = [4000.0, 3500.0, 3000.0]      # a small, very bright sun
+    conc, resid, tau = em.split_concentrated(img, 0.01)
+    assert np.array_equal(conc + resid, img) or np.abs(conc + resid - img).max() <= 1e-12 * img.max()
+    lum = img @ em.LUMA
+    assert (conc[lum <= tau] == 0).all() and (conc[lum > tau] > 0).all()
+    # The brightest pixels above tau cover at most the requested solid angle.
+    omega = np.broadcast_to(em.pixel_solid_angles(h, w), (h, w))
+    assert omega[lum > tau].sum() <= 0.01
+    # Colour is kept in both parts, and the concentrated light sits on the sun.
+    k = (31, 61)
+    assert np.allclose(conc[k] / conc[k].sum(), img[k] / img[k].sum())
+    lights = em.extract_lights(conc, 4)
+    sun = em.pixel_directions(h, w)[31, 61]
+    strongest = lights.directions[np.argmax(lights.rgb_power @ em.LUMA)]
+    assert np.degrees(np.arctan2(np.linalg.norm(np.cross(strongest, sun)), strongest @ sun)) < 1.0
+    with pytest.raises(em.EnvmapError, match="solid_angle"):
+        em.split_concentrated(img, 0.0)

@@ -94,3 +94,18 @@ def test_20k_warp_between_different_images_is_collision_free():
     gsep, ghits = st.min_separation(pa, pb[greedy], radius=0.01)
     assert ghits > 0 and gsep < sep
     assert st.kinetic_energy(pa, pb[greedy]) / st.kinetic_energy(pa, pb[perm]) >= 1.5
+
+
+def test_line_orientations_follow_stripes():
+    """Line stipples lie along the image's structure: vertical stripes give vertical lines,
+    diagonal stripes diagonal ones."""
+    yy, xx = np.mgrid[0:128, 0:128].astype(float)
+    pts = np.column_stack([np.linspace(20, 108, 50), np.linspace(30, 100, 50)])
+    vertical = 0.5 + 0.5 * np.sin(xx / 3.0)            # varies along x: stripes run along y
+    ang = st.orientations(vertical, pts)
+    assert np.all(np.abs(np.cos(ang)) < 0.05)            # lines point up/down
+    diagonal = 0.5 + 0.5 * np.sin((xx + yy) / 3.0)
+    ang = st.orientations(diagonal, pts)
+    # In the y-up plane the stripes of sin(x + y_down) run along (1, 1) / sqrt(2).
+    d = np.column_stack([np.cos(ang), np.sin(ang)])
+    assert np.all(np.abs(np.abs(d @ np.array([1.0, 1.0])) / np.sqrt(2) - 1.0) < 0.01)
