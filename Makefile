@@ -58,6 +58,7 @@ bench: setup
 	.venv/py311/bin/python bench/transport.py
 	.venv/py311/bin/python bench/interpolate.py
 	.venv/py311/bin/python bench/render_lamps.py
+	.venv/py311/bin/python bench/stipples_envmaps.py
 
 sanitize: .venv/py311/.installed
 	rm -rf build/sanitize && mkdir -p build/sanitize

@@ -114,6 +114,33 @@ def _socket_id(group, name):
                 if getattr(i, "name", None) == name and i.in_out == "INPUT")
 
 
+# Geometry-nodes modifier inputs: Blender 5.x exposes them as RNA
+# (mod.properties.inputs.<identifier>.value), 4.x as ID properties (mod[<identifier>]).
+def _new_input_api(mod):
+    return hasattr(getattr(mod, "properties", None), "inputs")
+
+
+def modifier_input_path(mod, name):
+    """Data path, from the object, of the modifier input called `name` (for F-curves)."""
+    ident = _socket_id(mod.node_group, name)
+    if _new_input_api(mod):
+        return f'modifiers["{mod.name}"].properties.inputs.{ident}.value'
+    return f'modifiers["{mod.name}"]["{ident}"]'
+
+
+def modifier_input(mod, name):
+    ident = _socket_id(mod.node_group, name)
+    return getattr(mod.properties.inputs, ident).value if _new_input_api(mod) else mod[ident]
+
+
+def set_modifier_input(mod, name, value):
+    ident = _socket_id(mod.node_group, name)
+    if _new_input_api(mod):
+        getattr(mod.properties.inputs, ident).value = value
+    else:
+        mod[ident] = value
+
+
 def dot_material():
     mat = bpy.data.materials.get("DI Stipple Ink")
     if mat is None or not scene_data.owned(mat):
@@ -153,10 +180,10 @@ def build(scene, name, points_a, size, radius, points_b=None, frames=None, radiu
         if angles is not None:
             attr = mesh.attributes.new("angle", "FLOAT", "POINT")
             attr.data.foreach_set("value", np.ascontiguousarray(angles, np.float32))
-            mod[_socket_id(mod.node_group, LINES_SOCKET)] = True
+            set_modifier_input(mod, LINES_SOCKET, True)
         if verts_b is None:
             return
-        keys.set_keys(ob, f'modifiers["{mod.name}"]["{_socket_id(mod.node_group, MIX_SOCKET)}"]', 0, frames, [0.0, 1.0])
+        keys.set_keys(ob, modifier_input_path(mod, MIX_SOCKET), 0, frames, [0.0, 1.0])
         scene_data.tag(ob.animation_data.action, ROLE_STIPPLES)
         ob.shape_key_add(name="Source", from_mix=False)
         target = ob.shape_key_add(name="Target", from_mix=False)

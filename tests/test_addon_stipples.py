@@ -161,9 +161,8 @@ def test_line_stipples_lie_along_the_structure(images, tmp_path):
     ang = np.empty(200, np.float32)
     ob.data.attributes["angle"].data.foreach_get("value", ang)
     assert np.all(np.abs(np.cos(ang)) < 0.05)
-    mod = ob.modifiers["Stipple Dots"]
-    lines = next(i.identifier for i in mod.node_group.interface.items_tree if getattr(i, "name", "") == "Lines")
-    assert mod[lines] is True or mod[lines] == 1
+    from displacement_interpolation.addon import stipples as blender_stipples
+    assert bool(blender_stipples.modifier_input(ob.modifiers["Stipple Dots"], "Lines")) is True
     # Geometry nodes instance one 4-vertex stroke per stipple, turned by its angle.
     dg = bpy.context.evaluated_depsgraph_get()
     strokes = [(inst.matrix_world.copy(), len(inst.object.data.vertices)) for inst in dg.object_instances

@@ -1,0 +1,79 @@
+"""The stipple and environment-map bars of issues 5 and 6, timed in bpy (one process).
+
+    python bench/stipples_envmaps.py
+
+Stipples: a 1024 x 1024 image -> 20k stipples (Lloyd, 30 iterations); pairing 20k with 20k;
+keying a 100k-point warp (object, shape keys, keys) and evaluating one frame of it.
+Environment maps: sunrise.exr (1024 x 512) -> 300 lights; two maps -> keyed animation of
+all lamps through the operator.
+"""
+import os
+import sys
+import time
+
+import bpy
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from common import machine, write_json  # noqa: E402
+
+
+def image(n=1024):
+    yy, xx = np.mgrid[0:n, 0:n] / n
+    img = 0.35 + 0.6 * np.clip(np.hypot(xx - 0.4, yy - 0.45) / 0.5, 0, 1)   # dark centre, light rim
+    img[(np.abs(xx - 0.72) < 0.12) & (np.abs(yy - 0.7) < 0.2)] = 0.1     # a dark block
+    return img
+
+
+def timed(rows, label, fn, unit="s"):
+    t0 = time.perf_counter()
+    out = fn()
+    secs = time.perf_counter() - t0
+    rows.append({"step": label, "seconds": secs})
+    print(f"{label:<52} {secs * (1000 if unit == 'ms' else 1):9.3f} {unit}", flush=True)
+    return out
+
+
+def main():
+    import displacement_interpolation as di
+    from displacement_interpolation.addon import stipples as blender_stipples
+    from displacement_interpolation.core import envmap, stipple
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    di.register()
+    rows = []
+    img = image()
+    pts = timed(rows, "1024^2 image -> 20k stipples (30 Lloyd iterations)", lambda: stipple.stipple(img, 20000, iterations=30))
+    other = stipple.stipple(img[::-1, ::-1], 20000, iterations=30, seed=1)
+    perm = timed(rows, "pair 20k stipples (exact assignment)", lambda: stipple.pair(pts, other))
+    sep, hits = stipple.min_separation(pts, other[perm], radius=0.01)
+    print(f"  minimum separation {sep:.3g} px, {hits} collisions below 0.01 px")
+    rng = np.random.default_rng(0)
+    a, b = rng.random((100000, 2)) * 1024, rng.random((100000, 2)) * 1024
+    scene = bpy.context.scene
+    timed(rows, "key a 100k-point warp (object + shape keys + keys)",
+          lambda: blender_stipples.build(scene, "Bench Warp", a, (1024, 1024), 1.0, b, (1, 101)))
+    ob = bpy.data.objects["Bench Warp"]
+    scene.frame_set(1)
+    ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    per_frame = []
+    for frame in (25, 50, 75):
+        t0 = time.perf_counter()
+        scene.frame_set(frame)
+        ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.vertices[0].co
+        per_frame.append(time.perf_counter() - t0)
+    rows.append({"step": "evaluate one frame of the 100k warp (mean of 3)", "seconds": float(np.mean(per_frame))})
+    print(f"{'evaluate one frame of the 100k warp (mean of 3)':<52} {1000 * np.mean(per_frame):9.3f} ms")
+    world = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
+    sunrise = envmap.load(os.path.join(world, "sunrise.exr"))
+    timed(rows, f"{sunrise.shape[1]}x{sunrise.shape[0]} map -> 300 lights", lambda: envmap.extract_lights(sunrise, 300))
+    maps = [{"name": str(k), "filepath": os.path.join(world, n), "frame": f}
+            for k, (n, f) in enumerate([("sunrise.exr", 1), ("sunset.exr", 100)])]
+    timed(rows, "two maps -> 300 keyed lamps (operator, incl. loading)",
+          lambda: bpy.ops.di.animate_envmaps(maps=maps, count=300))
+    write_json("stipples_envmaps.json", {"machine": machine(), "rows": rows})
+    di.unregister()
+
+
+if __name__ == "__main__":
+    main()
