@@ -57,13 +57,14 @@ def main():
     scene.frame_set(1)
     ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
     per_frame = []
-    for frame in (25, 50, 75):
+    for frame in range(20, 80, 5):  # 12 frames after the first evaluation
         t0 = time.perf_counter()
         scene.frame_set(frame)
         ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.vertices[0].co
         per_frame.append(time.perf_counter() - t0)
-    rows.append({"step": "evaluate one frame of the 100k warp (mean of 3)", "seconds": float(np.mean(per_frame))})
-    print(f"{'evaluate one frame of the 100k warp (mean of 3)':<52} {1000 * np.mean(per_frame):9.3f} ms")
+    label = "evaluate one frame of the 100k warp (median of 12)"
+    rows.append({"step": label, "seconds": float(np.median(per_frame)), "max_seconds": float(np.max(per_frame))})
+    print(f"{label:<52} {1000 * np.median(per_frame):9.3f} ms (max {1000 * np.max(per_frame):.3f} ms)")
     world = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
     sunrise = envmap.load(os.path.join(world, "sunrise.exr"))
     timed(rows, f"{sunrise.shape[1]}x{sunrise.shape[0]} map -> 300 lights", lambda: envmap.extract_lights(sunrise, 300))
