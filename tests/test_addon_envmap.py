@@ -103,3 +103,34 @@ def test_panel_settings_drive_the_invoke_path():
     assert fc is not None
     bpy.context.scene.frame_set(10)
     assert sum(o.data.energy for o in lamps) == pytest.approx(sets[0].total_power() @ em.LUMA, rel=1e-5)
+
+
+def test_bad_map_files_through_blenders_loader_name_the_file(tmp_path):
+    """The add-on reads maps with Blender's own loader: a corrupt EXR, a truncated one, a map
+    that is not 2:1 and a black map each give an error naming the file, and change nothing."""
+    corrupt = tmp_path / "corrupt.exr"
+    corrupt.write_bytes(b"not an exr at all")
+    real = open(MAPS[0], "rb").read()
+    truncated = tmp_path / "truncated.exr"
+    truncated.write_bytes(real[: len(real) // 50])
+    square = tmp_path / "square.exr"
+    img = bpy.data.images.new("sq", 64, 64, float_buffer=True)
+    img.filepath_raw, img.file_format = str(square), "OPEN_EXR"
+    img.save()
+    bpy.data.images.remove(img)
+    black = tmp_path / "black.exr"
+    img = bpy.data.images.new("bk", 64, 32, float_buffer=True)
+    img.pixels.foreach_set(np.tile([0.0, 0.0, 0.0, 1.0], 64 * 32).astype(np.float32))
+    img.filepath_raw, img.file_format = str(black), "OPEN_EXR"
+    img.save()
+    bpy.data.images.remove(img)
+    before = datablock_names()
+    for path, what in ((corrupt, "cannot read|empty or corrupt"), (truncated, "cannot read|empty or corrupt"),
+                       (square, "2:1, this one is 64x64"), (black, "black")):
+        with pytest.raises(RuntimeError, match=f"{path.name}.*({what})|({what}).*{path.name}"):
+            bpy.ops.di.envmap_to_lights(filepath=str(path), count=8)
+        with pytest.raises(RuntimeError, match=path.name):
+            run_animate(maps=[MAPS[0], str(path)])
+    after = datablock_names()
+    for key in ("objects", "lights", "collections", "worlds"):
+        assert after[key] == before[key]
