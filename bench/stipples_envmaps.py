@@ -42,12 +42,6 @@ def main():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     di.register()
     rows = []
-    img = image()
-    pts = timed(rows, "1024^2 image -> 20k stipples (30 Lloyd iterations)", lambda: stipple.stipple(img, 20000, iterations=30))
-    other = stipple.stipple(img[::-1, ::-1], 20000, iterations=30, seed=1)
-    perm = timed(rows, "pair 20k stipples (exact assignment)", lambda: stipple.pair(pts, other))
-    sep, hits = stipple.min_separation(pts, other[perm], radius=0.01)
-    print(f"  minimum separation {sep:.3g} px, {hits} collisions below 0.01 px")
     rng = np.random.default_rng(0)
     a, b = rng.random((100000, 2)) * 1024, rng.random((100000, 2)) * 1024
     scene = bpy.context.scene
@@ -65,6 +59,12 @@ def main():
     label = "evaluate one frame of the 100k warp (median of 12)"
     rows.append({"step": label, "seconds": float(np.median(per_frame)), "max_seconds": float(np.max(per_frame))})
     print(f"{label:<52} {1000 * np.median(per_frame):9.3f} ms (max {1000 * np.max(per_frame):.3f} ms)")
+    img = image()
+    pts = timed(rows, "1024^2 image -> 20k stipples (30 Lloyd iterations)", lambda: stipple.stipple(img, 20000, iterations=30))
+    other = stipple.stipple(img[::-1, ::-1], 20000, iterations=30, seed=1)
+    perm = timed(rows, "pair 20k stipples (exact assignment)", lambda: stipple.pair(pts, other))
+    sep, hits = stipple.min_separation(pts, other[perm], radius=0.01)
+    print(f"  minimum separation {sep:.3g} px, {hits} collisions below 0.01 px")
     world = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
     sunrise = envmap.load(os.path.join(world, "sunrise.exr"))
     timed(rows, f"{sunrise.shape[1]}x{sunrise.shape[0]} map -> 300 lights", lambda: envmap.extract_lights(sunrise, 300))
