@@ -1,6 +1,7 @@
 """Operators: each is one undo step, reports clearly, and calls the same core functions a
 script would. Long work runs through jobs.JobOperator (worker thread from the UI)."""
 import bpy
+import numpy as np
 from bpy.props import CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from ..core import envmap, stipple
@@ -143,7 +144,8 @@ class DI_OT_image_to_stipples(jobs.JobOperator, bpy.types.Operator):
 
 
 class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
-    """Stipple two images and warp one into the other along collision-free straight paths"""
+    """Stipple two images (or a sequence) and warp one into the next along collision-free
+    straight paths"""
     bl_idname = "di.animate_stipple_warp"
     bl_label = "Animate Stipple Warp"
     bl_options = {"REGISTER", "UNDO", "PRESET"}
@@ -156,38 +158,54 @@ class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
     frame_start: IntProperty(name="Start", default=1)
     frame_end: IntProperty(name="End", default=100)
     size_variation: FloatProperty(name="Size Variation", default=0.0, min=0.0, max=1.0,
-                                  description="Dots grow with the local darkness and blend to their partner's size")
+                                  description="Dots grow with the local darkness and blend to their partner's size "
+                                              "(two images only)")
+    images: CollectionProperty(type=props.DI_StippleKey, name="Sequence",
+                               description="Three or more images with frames (instead of Image A/B and the range)")
 
     def prepare(self, context):
         _default_count(self, context, "stipple_count")
-        if self.frame_end <= self.frame_start:
-            raise ValueError(f"frame range {self.frame_start}-{self.frame_end} is empty or reversed")
-        pa = stipples.read_image(self.image_a)
-        pb = stipples.read_image(self.image_b)
-        ra, rb = pa.shape[1] / pa.shape[0], pb.shape[1] / pb.shape[0]
-        if abs(ra - rb) > 1e-3 * max(ra, rb):
-            raise ValueError(f"images differ in aspect: {pa.shape[1]}x{pa.shape[0]} and {pb.shape[1]}x{pb.shape[0]}")
-        self._size = (pa.shape[1], pa.shape[0])
+        if self.images:
+            entries = sorted(((item.frame, item.filepath) for item in self.images), key=lambda e: e[0])
+        else:
+            entries = [(self.frame_start, self.image_a), (self.frame_end, self.image_b)]
+        frames = [f for f, _ in entries]
+        if len(entries) < 2:
+            raise ValueError("give at least two images")
+        if any(b <= a for a, b in zip(frames, frames[1:])):
+            raise ValueError(f"frame range {'-'.join(map(str, frames))} is empty or reversed")
+        if self.size_variation > 0 and len(entries) > 2:
+            raise ValueError("size variation blends between two images; set it to 0 for a sequence")
+        pixels = [stipples.read_image(path) for _, path in entries]
+        h0, w0 = pixels[0].shape[:2]
+        for px in pixels[1:]:
+            if abs(px.shape[1] / px.shape[0] - w0 / h0) > 1e-3 * w0 / h0:
+                raise ValueError(f"images differ in aspect: {w0}x{h0} and {px.shape[1]}x{px.shape[0]}")
+        self._size, self._frames = (w0, h0), frames
         count, iterations, seed, limit = self.count, self.iterations, self.seed, prefs.time_limit(context)
-
         variation, radius = self.size_variation, _auto_radius(self._size, count)
 
         def work(progress, cancel):
-            a = stipple.stipple(pa, count, iterations=iterations, seed=seed, progress=progress, cancel=cancel)
-            b_own = stipple.stipple(pb, count, iterations=iterations, seed=seed + 1, progress=progress, cancel=cancel)
-            ra = stipple.dot_radii(pa, a, radius, variation)
-            rb = stipple.dot_radii(pb, b_own, radius, variation)
-            b = b_own * (pa.shape[1] / pb.shape[1])  # in image A's pixel frame
-            perm = stipple.pair(a, b, max_seconds=limit, progress=progress, cancel=cancel)
-            return a, b[perm], ra, rb[perm]
+            # Each image's own stipples, in the first image's pixel frame; consecutive sets are
+            # paired optimally and the pairings chained, so every stipple has one path.
+            sets = [stipple.stipple(px, count, iterations=iterations, seed=seed + k, progress=progress, cancel=cancel)
+                    * (w0 / px.shape[1]) for k, px in enumerate(pixels)]
+            chain = [np.arange(count)]
+            for k in range(len(sets) - 1):
+                perm = stipple.pair(sets[k][chain[-1]], sets[k + 1], max_seconds=limit, progress=progress, cancel=cancel)
+                chain.append(perm)
+            keyed = [s[idx] for s, idx in zip(sets, chain)]
+            radii = [stipple.dot_radii(px, s * (px.shape[1] / w0), radius, variation) for px, s in zip(pixels, keyed)]
+            return keyed, radii
 
         return work
 
     def finish(self, context, result):
-        a, b, ra, rb = result
-        coll = stipples.build(context.scene, "DI Stipple Warp", a, self._size, ra, b,
-                              (self.frame_start, self.frame_end), radius_b=rb)
-        return f"{self.count} stipples warp over frames {self.frame_start}-{self.frame_end} in '{coll.name}'"
+        keyed, radii = result
+        two = len(keyed) == 2
+        coll = stipples.build(context.scene, "DI Stipple Warp", keyed[0], self._size, radii[0], keyed[1:],
+                              self._frames, radius_b=radii[1] if two else None)
+        return f"{self.count} stipples warp over frames {self._frames[0]}-{self._frames[-1]} in '{coll.name}'"
 
 
 CLASSES = [DI_OT_envmap_to_lights, DI_OT_animate_envmaps, DI_OT_image_to_stipples, DI_OT_animate_stipple_warp]

@@ -20,6 +20,11 @@ class DI_EnvmapKey(bpy.types.PropertyGroup):
     frame: IntProperty(name="Frame", default=1, description="Frame at which the lighting equals this map")
 
 
+class DI_StippleKey(bpy.types.PropertyGroup):
+    filepath: StringProperty(name="Image", subtype="FILE_PATH", description="Image to stipple")
+    frame: IntProperty(name="Frame", default=1, description="Frame at which the stipples form this image")
+
+
 class DI_Settings(bpy.types.PropertyGroup):
     envmaps: CollectionProperty(type=DI_EnvmapKey)
     light_count: IntProperty(name="Lights", default=64, min=1, max=5000,
@@ -39,7 +44,7 @@ class DI_Settings(bpy.types.PropertyGroup):
     frame_end: IntProperty(name="End", default=100)
 
 
-CLASSES = (DI_EnvmapKey, DI_Settings)
+CLASSES = (DI_EnvmapKey, DI_StippleKey, DI_Settings)
 
 
 def register():

@@ -157,13 +157,19 @@ def dot_material():
 
 
 def build(scene, name, points_a, size, radius, points_b=None, frames=None, radius_b=None, angles=None):
-    """One object: vertices at points_a; with points_b, an absolute shape key moves each
-    vertex on its straight line to points_b between frames[0] and frames[1]. ``radius``
-    (pixels) is one value or one per stipple; ``radius_b`` the partners' radii, reached at
-    frames[1] through the keyed modifier input. With ``angles`` (radians, in the plane) the
-    stipples are drawn as short lines along them."""
+    """One object: vertices at points_a; with points_b (one array, or a list for a sequence),
+    absolute shape keys move each vertex on straight lines through its positions at
+    frames[0], frames[1], ... ``radius`` (pixels) is one value or one per stipple;
+    ``radius_b`` the partners' radii at frames[1] (two-key warps only), reached through the
+    keyed modifier input. With ``angles`` (radians, in the plane) the stipples are drawn as
+    short lines along them."""
     verts_a = to_plane(points_a, size)
-    verts_b = None if points_b is None else to_plane(points_b, size)
+    targets = [] if points_b is None else ([points_b] if isinstance(points_b, np.ndarray) else list(points_b))
+    if targets and len(frames) != len(targets) + 1:
+        raise ValueError(f"{len(targets) + 1} stipple keys need as many frames, got {list(frames)}")
+    if radius_b is not None and len(targets) != 1:
+        raise ValueError("dot sizes blend between two keys only; use equal dots for sequences")
+    verts_b = [to_plane(t, size) for t in targets] or None
     px_to_plane = 2.0 / max(size)
     dot = np.broadcast_to(np.asarray(radius, float) * px_to_plane, (len(verts_a),))
     dot_b = dot if radius_b is None else np.broadcast_to(np.asarray(radius_b, float) * px_to_plane, (len(verts_a),))
@@ -186,19 +192,20 @@ def build(scene, name, points_a, size, radius, points_b=None, frames=None, radiu
             set_modifier_input(mod, LINES_SOCKET, True)
         if verts_b is None:
             return
-        keys.set_keys(ob, modifier_input_path(mod, MIX_SOCKET), 0, frames, [0.0, 1.0])
-        scene_data.tag(ob.animation_data.action, ROLE_STIPPLES)
+        if radius_b is not None:
+            keys.set_keys(ob, modifier_input_path(mod, MIX_SOCKET), 0, frames, [0.0, 1.0])
+            scene_data.tag(ob.animation_data.action, ROLE_STIPPLES)
         ob.shape_key_add(name="Source", from_mix=False)
-        target = ob.shape_key_add(name="Target", from_mix=False)
-        target.data.foreach_set("co", verts_b.astype(np.float32).ravel())
+        for k, verts in enumerate(verts_b):
+            target = ob.shape_key_add(name="Target" if len(verts_b) == 1 else f"Key {k + 1}", from_mix=False)
+            target.data.foreach_set("co", verts.astype(np.float32).ravel())
         key = mesh.shape_keys
         scene_data.tag(key, ROLE_STIPPLES)
         key.use_relative = False
         for kb in key.key_blocks:
             kb.interpolation = "KEY_LINEAR"
-        # Absolute keys sit at eval_time 0, 10, 20...; key eval_time linearly from 0 to 10.
-        last = key.key_blocks[-1].frame
-        keys.set_keys(key, "eval_time", 0, frames, [0.0, last])
+        # Absolute keys sit at eval_time 0, 10, 20...: key eval_time through them linearly.
+        keys.set_keys(key, "eval_time", 0, frames, [kb.frame for kb in key.key_blocks])
         scene_data.tag(key.animation_data.action, ROLE_STIPPLES)
 
     stipples.collection_name = name

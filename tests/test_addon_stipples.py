@@ -170,3 +170,30 @@ def test_line_stipples_lie_along_the_structure(images, tmp_path):
     assert len(strokes) == 200 and all(nv == 4 for _, nv in strokes)
     turned = np.array([m.to_3x3().col[0].normalized()[:2] for m, _ in strokes])  # the stroke's long axis
     assert np.all(np.abs(turned[:, 0]) < 0.05)
+
+
+def test_sequence_of_three_images_chains_optimal_straight_segments(images, tmp_path):
+    from displacement_interpolation.core import transport
+    grad = _gradient_png(str(tmp_path / "gradient.png"))
+    seq = [{"name": str(k), "filepath": p, "frame": f}
+           for k, (p, f) in enumerate([(images["a"], 1), (images["b"], 11), (grad, 31)])]
+    assert bpy.ops.di.animate_stipple_warp(images=seq, count=400, iterations=4) == {"FINISHED"}
+    ob = bpy.data.objects["DI Stipple Warp"]
+    blocks = ob.data.shape_keys.key_blocks
+    assert len(blocks) == 3 and not ob.data.shape_keys.use_relative
+    pos = [np.array([v.co[:] for v in kb.data]) for kb in blocks]
+    # Every segment is the optimal assignment between consecutive stipple sets.
+    for p, q in zip(pos, pos[1:]):
+        ours = float(((p - q) ** 2).sum())
+        best = transport.assign(p[:, :2], q[:, :2]).cost
+        assert ours == pytest.approx(best, rel=1e-5)
+    # The evaluated mesh is piecewise linear through the keys.
+    for frame, (k, t) in {1: (0, 0.0), 6: (0, 0.5), 11: (1, 0.0), 16: (1, 0.25), 31: (1, 1.0)}.items():
+        bpy.context.scene.frame_set(frame)
+        me = ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+        co = np.empty(len(me.vertices) * 3, np.float32)
+        me.vertices.foreach_get("co", co)
+        want = (1 - t) * pos[k] + t * pos[k + 1]
+        assert np.abs(co.reshape(-1, 3)[:400] - want).max() < 1e-5, f"frame {frame}"
+    with pytest.raises(RuntimeError, match="two images"):
+        bpy.ops.di.animate_stipple_warp(images=seq, count=50, iterations=1, size_variation=0.5)
