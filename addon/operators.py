@@ -162,6 +162,9 @@ class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
                                               "(two images only)")
     images: CollectionProperty(type=props.DI_StippleKey, name="Sequence",
                                description="Three or more images with frames (instead of Image A/B and the range)")
+    shape: EnumProperty(name="Shape", default="DOTS", items=[
+        ("DOTS", "Dots", "Round dots"),
+        ("LINES", "Lines", "Strokes along each image's structure, turning to the partner's (two images only)")])
 
     def prepare(self, context):
         _default_count(self, context, "stipple_count")
@@ -174,8 +177,8 @@ class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
             raise ValueError("give at least two images")
         if any(b <= a for a, b in zip(frames, frames[1:])):
             raise ValueError(f"frame range {'-'.join(map(str, frames))} is empty or reversed")
-        if self.size_variation > 0 and len(entries) > 2:
-            raise ValueError("size variation blends between two images; set it to 0 for a sequence")
+        if (self.size_variation > 0 or self.shape == "LINES") and len(entries) > 2:
+            raise ValueError("size variation and lines blend between two images; use dots of one size for a sequence")
         pixels = [stipples.read_image(path) for _, path in entries]
         h0, w0 = pixels[0].shape[:2]
         for px in pixels[1:]:
@@ -183,7 +186,7 @@ class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
                 raise ValueError(f"images differ in aspect: {w0}x{h0} and {px.shape[1]}x{px.shape[0]}")
         self._size, self._frames = (w0, h0), frames
         count, iterations, seed, limit = self.count, self.iterations, self.seed, prefs.time_limit(context)
-        variation, radius = self.size_variation, _auto_radius(self._size, count)
+        variation, radius, lines = self.size_variation, _auto_radius(self._size, count), self.shape == "LINES"
 
         def work(progress, cancel):
             # Each image's own stipples, in the first image's pixel frame; consecutive sets are
@@ -196,15 +199,17 @@ class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
                 chain.append(perm)
             keyed = [s[idx] for s, idx in zip(sets, chain)]
             radii = [stipple.dot_radii(px, s * (px.shape[1] / w0), radius, variation) for px, s in zip(pixels, keyed)]
-            return keyed, radii
+            turns = [stipple.orientations(px, s * (px.shape[1] / w0)) for px, s in zip(pixels, keyed)] if lines else None
+            return keyed, radii, turns
 
         return work
 
     def finish(self, context, result):
-        keyed, radii = result
+        keyed, radii, turns = result
         two = len(keyed) == 2
         coll = stipples.build(context.scene, "DI Stipple Warp", keyed[0], self._size, radii[0], keyed[1:],
-                              self._frames, radius_b=radii[1] if two else None)
+                              self._frames, radius_b=radii[1] if two else None,
+                              angles=turns[0] if turns else None, angles_b=turns[1] if turns else None)
         return f"{self.count} stipples warp over frames {self._frames[0]}-{self._frames[-1]} in '{coll.name}'"
 
 

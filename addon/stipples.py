@@ -60,11 +60,21 @@ def dot_group():
     line.inputs["Size Y"].default_value = 0.5
     line.inputs["Vertices X"].default_value = 2
     line.inputs["Vertices Y"].default_value = 2
-    angle = n.new("GeometryNodeInputNamedAttribute")
-    angle.data_type = "FLOAT"
-    angle.inputs["Name"].default_value = "angle"
+    # Stroke angle: "angle", blended towards "angle_b" (the partner's, unwrapped to within a
+    # quarter turn) by the same keyed input as the radius.
+    angles = []
+    for name in ("angle", "angle_b"):
+        attr = n.new("GeometryNodeInputNamedAttribute")
+        attr.data_type = "FLOAT"
+        attr.inputs["Name"].default_value = name
+        angles.append(attr)
+    turn = n.new("ShaderNodeMix")
+    turn.data_type = "FLOAT"
+    ng.links.new(gin.outputs[MIX_SOCKET], turn.inputs["Factor"])
+    ng.links.new(angles[0].outputs["Attribute"], turn.inputs["A"])
+    ng.links.new(angles[1].outputs["Attribute"], turn.inputs["B"])
     euler = n.new("ShaderNodeCombineXYZ")
-    ng.links.new(angle.outputs["Attribute"], euler.inputs["Z"])
+    ng.links.new(turn.outputs["Result"], euler.inputs["Z"])
     # Dot radius per stipple: its "radius" attribute, blended towards "radius_b" (the
     # partner's size in a warp) by the keyed modifier input.
     radii = []
@@ -156,19 +166,20 @@ def dot_material():
     return mat
 
 
-def build(scene, name, points_a, size, radius, points_b=None, frames=None, radius_b=None, angles=None):
+def build(scene, name, points_a, size, radius, points_b=None, frames=None, radius_b=None, angles=None,
+          angles_b=None):
     """One object: vertices at points_a; with points_b (one array, or a list for a sequence),
     absolute shape keys move each vertex on straight lines through its positions at
     frames[0], frames[1], ... ``radius`` (pixels) is one value or one per stipple;
     ``radius_b`` the partners' radii at frames[1] (two-key warps only), reached through the
     keyed modifier input. With ``angles`` (radians, in the plane) the stipples are drawn as
-    short lines along them."""
+    short lines along them; ``angles_b`` are the partners' (two-key warps), reached the same way."""
     verts_a = to_plane(points_a, size)
     targets = [] if points_b is None else ([points_b] if isinstance(points_b, np.ndarray) else list(points_b))
     if targets and len(frames) != len(targets) + 1:
         raise ValueError(f"{len(targets) + 1} stipple keys need as many frames, got {list(frames)}")
-    if radius_b is not None and len(targets) != 1:
-        raise ValueError("dot sizes blend between two keys only; use equal dots for sequences")
+    if (radius_b is not None or angles_b is not None) and len(targets) != 1:
+        raise ValueError("dot sizes and stroke angles blend between two keys only")
     verts_b = [to_plane(t, size) for t in targets] or None
     px_to_plane = 2.0 / max(size)
     dot = np.broadcast_to(np.asarray(radius, float) * px_to_plane, (len(verts_a),))
@@ -187,12 +198,16 @@ def build(scene, name, points_a, size, radius, points_b=None, frames=None, radiu
         mod = ob.modifiers.new("Stipple Dots", "NODES")
         mod.node_group = dot_group()
         if angles is not None:
-            attr = mesh.attributes.new("angle", "FLOAT", "POINT")
-            attr.data.foreach_set("value", np.ascontiguousarray(angles, np.float32))
+            start = np.asarray(angles, float)
+            # Lines have no direction: turn the short way, by at most a quarter turn.
+            end = start if angles_b is None else start + (np.asarray(angles_b, float) - start + np.pi / 2) % np.pi - np.pi / 2
+            for attr_name, values in (("angle", start), ("angle_b", end)):
+                attr = mesh.attributes.new(attr_name, "FLOAT", "POINT")
+                attr.data.foreach_set("value", np.ascontiguousarray(values, np.float32))
             set_modifier_input(mod, LINES_SOCKET, True)
         if verts_b is None:
             return
-        if radius_b is not None:
+        if radius_b is not None or angles_b is not None:
             keys.set_keys(ob, modifier_input_path(mod, MIX_SOCKET), 0, frames, [0.0, 1.0])
             scene_data.tag(ob.animation_data.action, ROLE_STIPPLES)
         ob.shape_key_add(name="Source", from_mix=False)

@@ -197,3 +197,32 @@ def test_sequence_of_three_images_chains_optimal_straight_segments(images, tmp_p
         assert np.abs(co.reshape(-1, 3)[:400] - want).max() < 1e-5, f"frame {frame}"
     with pytest.raises(RuntimeError, match="two images"):
         bpy.ops.di.animate_stipple_warp(images=seq, count=50, iterations=1, size_variation=0.5)
+
+
+def test_line_stipples_turn_to_their_partners_angle_the_short_way(images, tmp_path):
+    """Vertical strokes (horizontal gradient) warp into horizontal ones (vertical gradient)."""
+    grad = _gradient_png(str(tmp_path / "gradient.png"))
+    h, w = 96, 96
+    img = bpy.data.images.new("vgrad", w, h)
+    px = np.ones((h, w, 4), np.float32)
+    px[..., :3] = np.linspace(0.0, 0.9, h)[:, None, None]
+    img.pixels.foreach_set(px.ravel())
+    img.filepath_raw, img.file_format = str(tmp_path / "vgrad.png"), "PNG"
+    img.save()
+    bpy.data.images.remove(img)
+    assert bpy.ops.di.animate_stipple_warp(image_a=grad, image_b=str(tmp_path / "vgrad.png"), count=200,
+                                           iterations=3, frame_start=1, frame_end=21, shape="LINES") == {"FINISHED"}
+    ob = bpy.data.objects["DI Stipple Warp"]
+    a, b = np.empty(200, np.float32), np.empty(200, np.float32)
+    ob.data.attributes["angle"].data.foreach_get("value", a)
+    ob.data.attributes["angle_b"].data.foreach_get("value", b)
+    assert np.all(np.abs(np.cos(a)) < 0.05) and np.all(np.abs(np.sin(b)) < 0.05)
+    assert np.all(np.abs(b - a) <= np.pi / 2 + 1e-6), "turn by at most a quarter turn"
+    dg = bpy.context.evaluated_depsgraph_get()
+    bpy.context.scene.frame_set(11)
+    dg = bpy.context.evaluated_depsgraph_get()
+    axes = np.array([inst.matrix_world.to_3x3().col[0].normalized()[:2] for inst in dg.object_instances
+                     if inst.is_instance and inst.parent is not None and inst.parent.original == ob])
+    assert len(axes) == 200
+    # Half way, every stroke has turned by half its angle: 45 degrees from both ends.
+    assert np.allclose(np.abs(axes[:, 0]), np.sqrt(0.5), atol=0.05) and np.allclose(np.abs(axes[:, 1]), np.sqrt(0.5), atol=0.05)
