@@ -19,6 +19,27 @@ from ..core.transport import SolverLimitReached
 
 EXPECTED = (EnvmapError, StippleError, ValueError, OperationCancelled, SolverLimitReached)
 
+# The job running from the UI, for the panels' progress bar: label, stage, fraction, message.
+RUNNING = {}
+
+
+def draw_progress(layout):
+    """A progress bar for the running job (panels call this); nothing when idle."""
+    if not RUNNING:
+        return
+    text = f"{RUNNING['label']}: {RUNNING['stage']} {RUNNING['message']} (Esc cancels)"
+    if hasattr(layout, "progress"):  # Blender 4.0+
+        layout.progress(factor=RUNNING["fraction"] or 0.0, type="BAR", text=text)
+    else:
+        layout.label(text=text)
+
+
+def _redraw_panels(context):
+    screen = getattr(context, "screen", None)
+    for area in (screen.areas if screen is not None else ()):
+        if area.type in ("VIEW_3D", "PROPERTIES"):
+            area.tag_redraw()
+
 
 class JobOperator:
     """Mixin for bpy.types.Operator subclasses defining prepare(context) and finish(context, result)."""
@@ -47,6 +68,7 @@ class JobOperator:
 
         def progress(stage, fraction, message):
             self._state.update(stage=stage, fraction=fraction, message=message)
+            RUNNING.update(label=self.bl_label, stage=stage, fraction=fraction, message=message)
 
         def run():
             try:
@@ -55,6 +77,8 @@ class JobOperator:
                 self._state["error"] = exc
             self._state["done"] = True
 
+        RUNNING.clear()
+        RUNNING.update(label=self.bl_label, stage="starting", fraction=None, message="")
         self._thread = threading.Thread(target=run, name=f"di-{self.bl_idname}", daemon=True)
         self._thread.start()
         wm = context.window_manager
@@ -73,8 +97,10 @@ class JobOperator:
         if st["fraction"] is not None:
             wm.progress_update(int(100 * st["fraction"]))
         context.workspace.status_text_set(f"{self.bl_label}: {st['stage']} {st['message']}  (Esc to cancel)")
+        _redraw_panels(context)
         if not st["done"]:
             return {"RUNNING_MODAL"}
+        RUNNING.clear()
         wm.event_timer_remove(self._timer)
         wm.progress_end()
         context.workspace.status_text_set(None)

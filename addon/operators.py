@@ -21,13 +21,14 @@ class DI_OT_envmap_to_lights(jobs.JobOperator, bpy.types.Operator):
     def prepare(self, context):
         _default_count(self, context, "light_count")
         _, pixels = sun_lamps.read_map(self.filepath)
+        self._warnings = envmap.validate(pixels, self.filepath)[1]
         path, count, mode = self.filepath, self.count, self.mode
         return lambda progress, cancel: envmap.extract_lights(pixels, count, mode, name=path,
                                                               progress=progress, cancel=cancel)
 
     def finish(self, context, lights):
         coll = sun_lamps.build_static_lamps(context.scene, lights)
-        return f"{lights.count} sun lamps in '{coll.name}'"
+        return _with_warnings(f"{lights.count} sun lamps in '{coll.name}'", self._warnings)
 
 
 class DI_OT_animate_envmaps(jobs.JobOperator, bpy.types.Operator):
@@ -62,6 +63,7 @@ class DI_OT_animate_envmaps(jobs.JobOperator, bpy.types.Operator):
         if len(set(frames)) != len(frames):
             raise ValueError(f"two maps share a frame: {frames}")
         loaded = [sun_lamps.read_map(path) for _, path in entries]
+        self._warnings = [w for (_, px), (_, path) in zip(loaded, entries) for w in envmap.validate(px, path)[1]]
         names = [path for _, path in entries]
         count, mode, limit = self.count, self.mode, prefs.time_limit(context)
         hybrid, solid_angle = self.hybrid, self.hybrid_solid_angle
@@ -96,7 +98,13 @@ class DI_OT_animate_envmaps(jobs.JobOperator, bpy.types.Operator):
         elif self.set_world:
             sun_lamps.build_world(context.scene, self._images, self._frames)
         kind = "hybrid: lamps for the concentrated light, residual maps in the world" if residuals else "lamps"
-        return f"{paths.lamps} lamps keyed over frames {self._frames[0]}-{self._frames[-1]} in '{coll.name}' ({kind})"
+        return _with_warnings(f"{paths.lamps} lamps keyed over frames {self._frames[0]}-{self._frames[-1]} "
+                              f"in '{coll.name}' ({kind})", self._warnings)
+
+
+def _with_warnings(message, warnings):
+    """Pixels cleaned on load (NaN, infinite, negative -> 0) are counted in the report."""
+    return message if not warnings else f"{message}; warning: {'; '.join(warnings)}"
 
 
 def _default_count(op, context, name):

@@ -1,10 +1,13 @@
 """Sidebar tab "Displacement" in the 3D View, and the same controls in World properties."""
 import bpy
 
+from . import jobs
+
 
 def draw_envmap(layout, scene):
     st = scene.di_settings
     col = layout.column()
+    jobs.draw_progress(col)
     for item in st.envmaps:
         row = col.row(align=True)
         row.prop(item, "filepath", text="")
@@ -52,6 +55,7 @@ class DI_PT_stipples_view3d(bpy.types.Panel):
     def draw(self, context):
         st = context.scene.di_settings
         col = self.layout.column()
+        jobs.draw_progress(col)
         for name in ("stipple_image_a", "stipple_image_b", "stipple_count", "stipple_iterations", "seed",
                      "frame_start", "frame_end"):
             col.prop(st, name)

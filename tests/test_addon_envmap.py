@@ -134,3 +134,27 @@ def test_bad_map_files_through_blenders_loader_name_the_file(tmp_path):
     after = datablock_names()
     for key in ("objects", "lights", "collections", "worlds"):
         assert after[key] == before[key]
+
+
+def test_cleaned_pixels_are_counted_in_the_report(tmp_path, capfd):
+    """NaN, infinite and negative pixels are set to 0 (documented choice) and the report
+    says how many."""
+    path = tmp_path / "holes.exr"
+    img = bpy.data.images.new("holes", 64, 32, float_buffer=True)
+    px = np.ones((32, 64, 4), np.float32)
+    px[3, 5, 0] = np.nan
+    px[7, 9, 1] = -2.0
+    px[8, 9, 2] = np.inf
+    img.pixels.foreach_set(px.ravel())
+    img.filepath_raw, img.file_format = str(path), "OPEN_EXR"
+    img.save()
+    bpy.data.images.remove(img)
+    # What Blender's loader gives back (bpy 4.5 may store inf as the largest half float).
+    loaded = sun_lamps.read_map(str(path))[1]
+    bad = int((~np.isfinite(loaded) | (loaded < 0)).any(axis=-1).sum())
+    assert bad >= 2
+    capfd.readouterr()
+    assert bpy.ops.di.envmap_to_lights(filepath=str(path), count=4) == {"FINISHED"}
+    out = capfd.readouterr()
+    assert f"{bad} NaN/infinite/negative pixels set to 0" in out.out + out.err
+    assert "holes.exr" in out.out + out.err

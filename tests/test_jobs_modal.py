@@ -137,3 +137,28 @@ def test_errors_in_the_worker_are_reported_not_raised(windowed):
     assert op.invoke(context, None) == {"RUNNING_MODAL"}
     assert run_modal(op, context, []) == {"CANCELLED"}
     assert op.reports[-1] == ({"ERROR"}, "pair needs equal counts: 3 and 4 stipples") and not op.finished
+
+
+def test_panels_show_a_progress_bar_while_a_job_runs(windowed):
+    class Layout:
+        def __init__(self):
+            self.bars = []
+
+        def progress(self, factor, type, text):
+            self.bars.append((factor, type, text))
+
+    op, context = WarpJob(count=20000), fake_context()
+    assert op.invoke(context, None) == {"RUNNING_MODAL"}
+    seen = []
+    while not op._state["done"]:
+        op.modal(context, event("TIMER"))
+        layout = Layout()
+        jobs.draw_progress(layout)
+        seen += layout.bars
+        time.sleep(0.05)
+    assert run_modal(op, context, []) == {"FINISHED"}
+    assert seen and all(kind == "BAR" and "Test Job" in text and 0.0 <= f <= 1.0 for f, kind, text in seen)
+    idle = Layout()
+    jobs.draw_progress(idle)
+    assert idle.bars == [] and jobs.RUNNING == {}
+    bpy.data.meshes.remove(bpy.data.meshes["DI Test Job Result"])
