@@ -66,7 +66,8 @@ sanitize: .venv/py311/.installed
 	  --extra-flags "-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined -g -O1"
 	.venv/py311/bin/pip install -q --force-reinstall --no-deps build/sanitize/wheels/*.whl
 	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)" ASAN_OPTIONS=detect_leaks=0 \
-	  .venv/py311/bin/python -m pytest -q tests/test_transport.py; rc=$$?; \
+	  .venv/py311/bin/python -m pytest -q tests/test_transport.py tests/test_transport_fuzz.py \
+	  tests/test_transport_scale.py -k "not 20k"; rc=$$?; \
 	.venv/py311/bin/pip install -q --force-reinstall --no-deps build/wheels/displacement_interpolation_native-*.whl; \
 	rm -f .venv/py311/.installed; exit $$rc
 
