@@ -130,9 +130,7 @@ class DI_OT_image_to_stipples(jobs.JobOperator, bpy.types.Operator):
     dot_radius: FloatProperty(name="Dot Radius (px)", default=0.0, min=0.0, description="0: from the stipple spacing")
     size_variation: FloatProperty(name="Size Variation", default=0.0, min=0.0, max=1.0,
                                   description="Dots grow with the local darkness (0: all dots equal)")
-    shape: EnumProperty(name="Shape", default="DOTS", items=[
-        ("DOTS", "Dots", "Round dots"),
-        ("LINES", "Lines", "Short strokes along the image's structure (structure tensor)")])
+    shape: EnumProperty(name="Shape", default="DOTS", items=props.STIPPLE_SHAPES)
 
     def prepare(self, context):
         _default_count(self, context, "stipple_count")
@@ -170,9 +168,7 @@ class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
                                               "(two images only)")
     images: CollectionProperty(type=props.DI_StippleKey, name="Sequence",
                                description="Three or more images with frames (instead of Image A/B and the range)")
-    shape: EnumProperty(name="Shape", default="DOTS", items=[
-        ("DOTS", "Dots", "Round dots"),
-        ("LINES", "Lines", "Strokes along each image's structure, turning to the partner's (two images only)")])
+    shape: EnumProperty(name="Shape", default="DOTS", items=props.STIPPLE_SHAPES)
 
     def prepare(self, context):
         _default_count(self, context, "stipple_count")

@@ -15,6 +15,13 @@ HYBRID_ANGLE_HELP = ("Solid angle in steradians covered by the brightest pixels 
                      "part (0.02 sr: a cap of about 4.5 degrees)")
 
 
+STIPPLE_SHAPES = [
+    ("DOTS", "Dots", "Round dots"),
+    ("LINES", "Lines", "Short strokes along the image's structure (structure tensor); in a two-image warp "
+                       "they turn to their partner's angle"),
+]
+
+
 class DI_EnvmapKey(bpy.types.PropertyGroup):
     filepath: StringProperty(name="Map", subtype="FILE_PATH", description="Equirectangular .exr or .hdr map")
     frame: IntProperty(name="Frame", default=1, description="Frame at which the lighting equals this map")

@@ -60,34 +60,23 @@ def dot_group():
     line.inputs["Size Y"].default_value = 0.5
     line.inputs["Vertices X"].default_value = 2
     line.inputs["Vertices Y"].default_value = 2
-    # Stroke angle: "angle", blended towards "angle_b" (the partner's, unwrapped to within a
-    # quarter turn) by the same keyed input as the radius.
-    angles = []
-    for name in ("angle", "angle_b"):
-        attr = n.new("GeometryNodeInputNamedAttribute")
-        attr.data_type = "FLOAT"
-        attr.inputs["Name"].default_value = name
-        angles.append(attr)
-    turn = n.new("ShaderNodeMix")
-    turn.data_type = "FLOAT"
-    ng.links.new(gin.outputs[MIX_SOCKET], turn.inputs["Factor"])
-    ng.links.new(angles[0].outputs["Attribute"], turn.inputs["A"])
-    ng.links.new(angles[1].outputs["Attribute"], turn.inputs["B"])
+    # Per stipple, an attribute blended towards its "_b" twin (the partner's value in a warp)
+    # by the keyed modifier input: the stroke angle (unwrapped to within a quarter turn) and
+    # the dot radius.
+    def blended(name):
+        mix = n.new("ShaderNodeMix")
+        mix.data_type = "FLOAT"
+        ng.links.new(gin.outputs[MIX_SOCKET], mix.inputs["Factor"])
+        for socket, attr_name in (("A", name), ("B", name + "_b")):
+            attr = n.new("GeometryNodeInputNamedAttribute")
+            attr.data_type = "FLOAT"
+            attr.inputs["Name"].default_value = attr_name
+            ng.links.new(attr.outputs["Attribute"], mix.inputs[socket])
+        return mix
+
     euler = n.new("ShaderNodeCombineXYZ")
-    ng.links.new(turn.outputs["Result"], euler.inputs["Z"])
-    # Dot radius per stipple: its "radius" attribute, blended towards "radius_b" (the
-    # partner's size in a warp) by the keyed modifier input.
-    radii = []
-    for name in ("radius", "radius_b"):
-        attr = n.new("GeometryNodeInputNamedAttribute")
-        attr.data_type = "FLOAT"
-        attr.inputs["Name"].default_value = name
-        radii.append(attr)
-    mix = n.new("ShaderNodeMix")
-    mix.data_type = "FLOAT"
-    ng.links.new(gin.outputs[MIX_SOCKET], mix.inputs["Factor"])
-    ng.links.new(radii[0].outputs["Attribute"], mix.inputs["A"])
-    ng.links.new(radii[1].outputs["Attribute"], mix.inputs["B"])
+    ng.links.new(blended("angle").outputs["Result"], euler.inputs["Z"])
+    mix = blended("radius")
     store = n.new("GeometryNodeStoreNamedAttribute")  # the blended radius, readable on the mesh
     store.data_type = "FLOAT"
     store.domain = "POINT"
