@@ -211,8 +211,8 @@ def _coarse_guide(a, b, x, y, metric, p, periods, progress, cancel):
 
     lx, ma, cx = cells(x, a)
     ly, mb, cy = cells(y, b)
-    coarse = solve(ma, mb, cx, cy, metric="euclidean" if metric == "euclidean" else metric, p=p,
-                   periods=periods, mass_rtol=1.0, progress=progress, cancel=cancel)
+    coarse = solve(ma, mb, cx, cy, metric=metric, p=p, periods=periods, mass_rtol=1.0,
+                   progress=progress, cancel=cancel)
     guide = -coarse.v[ly]
     if metric == "euclidean" and p == 2:
         inflow = np.bincount(coarse.target, weights=coarse.mass, minlength=cy.shape[0])
