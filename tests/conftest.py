@@ -39,6 +39,19 @@ def check_certificate(res, C, a, b, rtol=1e-9):
     assert abs(primal - dual) <= rtol * gap_scale, f"duality gap {primal - dual}"
 
 
+@pytest.fixture(scope="module")
+def fresh_addon():
+    """An empty Blender scene with the add-on registered, for one test module."""
+    import bpy
+
+    import displacement_interpolation as di
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    di.register()
+    yield
+    di.unregister()
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

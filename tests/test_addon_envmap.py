@@ -6,7 +6,6 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-import displacement_interpolation as di  # noqa: E402
 from displacement_interpolation.addon import scene_data, sun_lamps  # noqa: E402
 from displacement_interpolation.core import envmap as em  # noqa: E402
 
@@ -14,12 +13,7 @@ WORLD = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "wo
 MAPS = [os.path.join(WORLD, "sunrise.exr"), os.path.join(WORLD, "sunset.exr")]
 
 
-@pytest.fixture(scope="module", autouse=True)
-def addon():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    di.register()
-    yield
-    di.unregister()
+pytestmark = pytest.mark.usefixtures("fresh_addon")
 
 
 def run_animate(frames=(1, 41), count=32, maps=MAPS):

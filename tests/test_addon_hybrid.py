@@ -7,7 +7,6 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-import displacement_interpolation as di  # noqa: E402
 from displacement_interpolation.addon import scene_data, sun_lamps  # noqa: E402
 from displacement_interpolation.core import envmap as em  # noqa: E402
 
@@ -22,12 +21,7 @@ RENDER_ERROR_ALL_LAMPS = 0.05
 RENDER_ERROR_HYBRID = 0.05
 
 
-@pytest.fixture(scope="module", autouse=True)
-def addon():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    di.register()
-    yield
-    di.unregister()
+pytestmark = pytest.mark.usefixtures("fresh_addon")
 
 
 def animate(count, **kw):
