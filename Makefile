@@ -5,23 +5,27 @@ SHELL := /bin/bash
 ver_py311 := 3.11
 ver_py313 := 3.13
 VENVS := py311 py313
+# Blender platforms we build the solver and the extension for (zig cross-compiles them all).
+NATIVE_TARGETS := linux-x64 windows-x64 macos-arm64 macos-x64
 NATIVE_SRC := $(wildcard native/src/*) native/build_wheel.py native/python/displacement_interpolation_native/__init__.py
 WHEEL_STAMP := build/wheels/.stamp
+BUILD_PY := .venv/py313/bin/python
 PYTEST_ARGS ?=
 
-.PHONY: help setup native test demo extension bench sanitize clean
+.PHONY: help setup native test demo extension bench sanitize fuzz clean
 # The stamps are real results (a built venv), not intermediates make may delete.
 .PRECIOUS: .venv/%/.deps .venv/%/.installed
 
 help:
 	@echo "make test       set up both environments (bpy 4.5 / Python 3.11, bpy 5.3 / Python 3.13) and run the tests in each"
 	@echo "make demo       set up and render the example scenes into out/"
-	@echo "make extension  build the installable Blender extension zip into dist/"
-	@echo "make bench      run the benchmarks (bench/results/*.json)"
+	@echo "make extension  build the installable Blender extension zips (one per platform) into dist/"
+	@echo "make bench      run the benchmarks in both environments (bench/results/, README tables)"
 	@echo "make sanitize   build the solver with ASan+UBSan and run the transport tests"
+	@echo "make fuzz       the long, randomised solver fuzz (not part of make test)"
 
 # One virtual environment per Blender generation, from pinned requirements.
-.venv/%/.deps: requirements-%.txt tools/find_python.sh
+.venv/%/.deps: requirements-%.txt requirements-build.txt tools/find_python.sh
 	@py=$$(tools/find_python.sh $(ver_$*)) || exit 1; \
 	echo "creating .venv/$* with $$py"; \
 	rm -rf .venv/$* && $$py -m venv .venv/$* && \
@@ -29,17 +33,23 @@ help:
 	.venv/$*/bin/pip install -q -r requirements-$*.txt
 	@touch $@
 
-$(WHEEL_STAMP): $(NATIVE_SRC)
+# The solver for every platform, cross-compiled with zig (pinned in requirements-build.txt).
+$(WHEEL_STAMP): $(NATIVE_SRC) .venv/py313/.deps
 	rm -rf build/wheels build/native
-	python3 native/build_wheel.py --out build/wheels --build-dir build/native
+	@pids=(); for t in $(NATIVE_TARGETS); do \
+	  $(BUILD_PY) native/build_wheel.py --target $$t --out build/wheels --build-dir build/native & pids+=($$!); \
+	done; for p in "$${pids[@]}"; do wait $$p || exit 1; done
 	@touch $@
 
 native: $(WHEEL_STAMP)
 
-# The native wheel and this package (editable) go into each environment.
-.venv/%/.installed: .venv/%/.deps $(WHEEL_STAMP) pyproject.toml
-	.venv/$*/bin/pip install -q --force-reinstall --no-deps build/wheels/displacement_interpolation_native-*.whl
-	.venv/$*/bin/pip install -q --no-build-isolation --no-deps -e .
+# The Linux native wheel goes into each environment; this checkout is importable as the
+# package `displacement_interpolation` through a .pth file and a link (an editable install
+# without packaging the native part twice).
+.venv/%/.installed: .venv/%/.deps $(WHEEL_STAMP)
+	.venv/$*/bin/pip install -q --force-reinstall --no-deps build/wheels/displacement_interpolation_native-*manylinux*.whl
+	mkdir -p .venv/$*/devpath && ln -sfn "$(CURDIR)" .venv/$*/devpath/displacement_interpolation
+	echo "$(CURDIR)/.venv/$*/devpath" > "$$(.venv/$*/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/displacement_interpolation_dev.pth"
 	@touch $@
 
 setup: $(foreach v,$(VENVS),.venv/$(v)/.installed)
@@ -52,24 +62,26 @@ demo: setup
 	.venv/py313/bin/python example_scenes/run_all.py --out out
 
 extension: setup
-	.venv/py313/bin/python tools/build_extension.py --out dist
+	$(BUILD_PY) tools/build_extension.py --out dist
 
 bench: setup
-	.venv/py311/bin/python bench/transport.py
-	.venv/py311/bin/python bench/interpolate.py
-	.venv/py311/bin/python bench/render_lamps.py
-	.venv/py311/bin/python bench/stipples_envmaps.py
+	.venv/py311/bin/python bench/run_all.py
+	.venv/py313/bin/python bench/run_all.py
+	.venv/py313/bin/python bench/readme_tables.py
+
+fuzz: setup
+	DI_FUZZ_EXAMPLES=20000 .venv/py313/bin/python -m pytest -q tests/test_transport_fuzz.py
 
 sanitize: .venv/py311/.installed
 	rm -rf build/sanitize && mkdir -p build/sanitize
-	python3 native/build_wheel.py --out build/sanitize/wheels --build-dir build/sanitize/native \
+	.venv/py311/bin/python native/build_wheel.py --target host --cxx g++ --out build/sanitize/wheels --build-dir build/sanitize/native \
 	  --extra-flags "-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined -g -O1"
 	.venv/py311/bin/pip install -q --force-reinstall --no-deps build/sanitize/wheels/*.whl
 	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)" ASAN_OPTIONS=detect_leaks=0 \
 	  .venv/py311/bin/python -m pytest -q tests/test_transport.py tests/test_transport_fuzz.py \
 	  tests/test_transport_scale.py -k "not 20k"; rc=$$?; \
-	.venv/py311/bin/pip install -q --force-reinstall --no-deps build/wheels/displacement_interpolation_native-*.whl; \
-	rm -f .venv/py311/.installed; exit $$rc
+	.venv/py311/bin/pip install -q --force-reinstall --no-deps build/wheels/displacement_interpolation_native-*manylinux*.whl; \
+	exit $$rc
 
 clean:
 	rm -rf build dist out

@@ -3,31 +3,28 @@ import atexit
 
 import bpy
 
-from . import operators, panels, prefs, props
+from . import lists, operators, panels, prefs, props
 
-_registered = False
+
+def _classes():
+    return [prefs.DI_Preferences] + lists.CLASSES + operators.CLASSES + panels.CLASSES
 
 
 def register():
-    global _registered
     props.register()
-    for cls in [prefs.DI_Preferences] + operators.CLASSES + panels.CLASSES:
-        bpy.utils.register_class(cls)
-    _registered = True
+    for cls in _classes():
+        if not cls.is_registered:
+            bpy.utils.register_class(cls)
     if not bpy.app.binary_path:
         # The bpy module (no Blender binary) hangs at interpreter exit on 4.5 while our
         # classes are still registered; Blender itself unregisters add-ons on quit.
-        atexit.register(_unregister_at_exit)
+        atexit.unregister(unregister)
+        atexit.register(unregister)
 
 
 def unregister():
-    global _registered
-    for cls in reversed([prefs.DI_Preferences] + operators.CLASSES + panels.CLASSES):
-        bpy.utils.unregister_class(cls)
+    """Safe to call more than once (Blender's disable and the at-exit hook may both run)."""
+    for cls in reversed(_classes()):
+        if cls.is_registered:
+            bpy.utils.unregister_class(cls)
     props.unregister()
-    _registered = False
-
-
-def _unregister_at_exit():
-    if _registered:
-        unregister()

@@ -3,24 +3,27 @@ reads Blender data, returns a function), that function `work(progress, cancel)` 
 thread, core only, no bpy), and `finish` (main thread, writes Blender data).
 
 From the UI (`invoke`) the work runs in a thread while a modal timer shows the stage and
-fraction in the status bar and the window's progress cursor; Esc cancels (the native solver
-stops promptly). `execute` (scripts, --background, the bpy module) runs all three in order,
-printing progress lines when headless. A failure or cancel never reaches `finish`, so the
-scene is left as it was.
+fraction in the status bar and the panels; Esc cancels (the native solver stops promptly).
+`execute` (scripts, --background, the bpy module) runs all three in order, printing progress
+lines when headless. A failure or cancel never reaches `finish`, and `discard` then removes
+whatever `prepare` loaded, so the scene is left as it was. Errors the library raises on
+purpose (core.errors.DisplacementError) are reported; anything else is a bug and raises.
 """
 import threading
 
 import bpy
 
-from ..core.envmap import EnvmapError
-from ..core.progress import CancelToken, OperationCancelled, print_progress
-from ..core.stipple import StippleError
-from ..core.transport import SolverLimitReached
+from ..core.errors import DisplacementError, OperationCancelled
+from ..core.progress import CancelToken, print_progress
 
-EXPECTED = (EnvmapError, StippleError, ValueError, OperationCancelled, SolverLimitReached)
+EXPECTED = (DisplacementError,)
 
 # The job running from the UI, for the panels' progress bar: label, stage, fraction, message.
 RUNNING = {}
+
+
+def busy():
+    return bool(RUNNING)
 
 
 def draw_progress(layout):
@@ -28,10 +31,7 @@ def draw_progress(layout):
     if not RUNNING:
         return
     text = f"{RUNNING['label']}: {RUNNING['stage']} {RUNNING['message']} (Esc cancels)"
-    if hasattr(layout, "progress"):  # Blender 4.0+
-        layout.progress(factor=RUNNING["fraction"] or 0.0, type="BAR", text=text)
-    else:
-        layout.label(text=text)
+    layout.progress(factor=RUNNING["fraction"] or 0.0, type="BAR", text=text)
 
 
 def _redraw_panels(context):
@@ -42,26 +42,59 @@ def _redraw_panels(context):
 
 
 class JobOperator:
-    """Mixin for bpy.types.Operator subclasses defining prepare(context) and finish(context, result)."""
+    """Mixin for bpy.types.Operator subclasses defining prepare(context) and
+    finish(context, result), and optionally discard(context) (undo what prepare loaded).
+    An operator with ``file_property`` (a property name) opens a file browser when invoked
+    without that path (from a menu or F3)."""
+
+    file_property = None
+
+    @classmethod
+    def poll(cls, context):
+        if busy():
+            cls.poll_message_set(f"Wait for '{RUNNING['label']}' to finish (Esc cancels it)")
+            return False
+        return True
+
+    def discard(self, context):
+        pass
+
+    def _run(self, context, step):
+        try:
+            return step()
+        except EXPECTED as exc:
+            self.discard(context)
+            self.report({"WARNING" if isinstance(exc, OperationCancelled) else "ERROR"}, str(exc))
+            return None
+        except BaseException:
+            self.discard(context)
+            raise
 
     def execute(self, context):
-        try:
-            work = self.prepare(context)
-            result = work(print_progress if bpy.app.background else None, None)
-            message = self.finish(context, result)
-        except EXPECTED as exc:
-            self.report({"ERROR"}, str(exc))
+        if getattr(self, "_browsed", False) and _interactive(context):
+            return self._start(context)  # back from the file browser: run as from the UI
+        work = self._run(context, lambda: self.prepare(context))
+        if work is None:
+            return {"CANCELLED"}
+        message = self._run(context, lambda: self.finish(context, work(
+            print_progress if bpy.app.background else None, None)))
+        if message is None:
             return {"CANCELLED"}
         self.report({"INFO"}, message)
         return {"FINISHED"}
 
     def invoke(self, context, event):
-        if bpy.app.background or context.window is None:
+        if self.file_property and not getattr(self, self.file_property):
+            self._browsed = True
+            context.window_manager.fileselect_add(self)
+            return {"RUNNING_MODAL"}
+        if not _interactive(context):
             return self.execute(context)
-        try:
-            work = self.prepare(context)
-        except EXPECTED as exc:
-            self.report({"ERROR"}, str(exc))
+        return self._start(context)
+
+    def _start(self, context):
+        work = self._run(context, lambda: self.prepare(context))
+        if work is None:
             return {"CANCELLED"}
         self._cancel = CancelToken()
         self._state = {"stage": "starting", "fraction": None, "message": "", "done": False}
@@ -104,15 +137,20 @@ class JobOperator:
         wm.event_timer_remove(self._timer)
         wm.progress_end()
         context.workspace.status_text_set(None)
+        _redraw_panels(context)
         if "error" in st:
             exc = st["error"]
-            self.report({"WARNING" if isinstance(exc, OperationCancelled) else "ERROR"}, str(exc))
+            self.discard(context)
             if not isinstance(exc, EXPECTED):
                 raise exc
+            self.report({"WARNING" if isinstance(exc, OperationCancelled) else "ERROR"}, str(exc))
             return {"CANCELLED"}
-        try:
-            self.report({"INFO"}, self.finish(context, st["result"]))
-        except EXPECTED as exc:
-            self.report({"ERROR"}, str(exc))
+        message = self._run(context, lambda: self.finish(context, st["result"]))
+        if message is None:
             return {"CANCELLED"}
+        self.report({"INFO"}, message)
         return {"FINISHED"}
+
+
+def _interactive(context):
+    return not bpy.app.background and context.window is not None

@@ -16,7 +16,7 @@ def action_for(id_data, name):
 
 def set_keys(id_data, data_path, index, frames, values, interpolation="LINEAR", action_name=None):
     """Replace the F-curve (data_path, index) of id_data with keys at frames/values."""
-    action = action_for(id_data, action_name or f"DI {id_data.name}")
+    action = action_for(id_data, action_name or f"{id_data.name} Keys")
     fc = action.fcurve_ensure_for_datablock(id_data, data_path, index=index)
     fc.keyframe_points.clear()
     frames = np.asarray(frames, np.float32)
@@ -26,3 +26,12 @@ def set_keys(id_data, data_path, index, frames, values, interpolation="LINEAR", 
     fc.keyframe_points.foreach_set("interpolation", np.full(len(frames), INTERPOLATION[interpolation], np.int32))
     fc.update()
     return fc
+
+
+def ensure_nodes(id_data):
+    """A world's or material's node tree (Blender 5 always has one; 4.x needs use_nodes)."""
+    import bpy
+
+    if bpy.app.version < (5, 0, 0):
+        id_data.use_nodes = True
+    return id_data.node_tree

@@ -1,105 +1,53 @@
 """Operators: each is one undo step, reports clearly, and calls the same core functions a
-script would. Long work runs through jobs.JobOperator (worker thread from the UI)."""
+script would. Long work runs through jobs.JobOperator (worker thread from the UI).
+
+The animate operators work on the scene's lists (Displacement panel), which scripts fill
+with the same list operators a click uses (addon/lists.py). A property the caller did not
+set takes the panel's value, so the panel's button and a bare script call do the same."""
+import os
+
 import bpy
 import numpy as np
-from bpy.props import CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from ..core import envmap, stipple
-from . import jobs, prefs, props, stipples, sun_lamps
+from ..core import defaults, envmap, stipple
+from ..core.errors import EnvmapError, InputError, StippleError
+from . import jobs, prefs, props, scene_data, stipples, sun_lamps
 
-
-class DI_OT_envmap_to_lights(jobs.JobOperator, bpy.types.Operator):
-    """Split an environment map into sun lamps that carry all of its energy"""
-    bl_idname = "di.envmap_to_lights"
-    bl_label = "Environment Map to Lights"
-    bl_options = {"REGISTER", "UNDO", "PRESET"}
-
-    filepath: StringProperty(name="Map", subtype="FILE_PATH")
-    count: IntProperty(name="Lights", default=64, min=1, max=5000)
-    mode: EnumProperty(name="Mode", items=props.LIGHT_MODES, default="luminance")
-
-    def prepare(self, context):
-        _default_count(self, context, "light_count")
-        _, pixels = sun_lamps.read_map(self.filepath)
-        self._warnings = envmap.validate(pixels, self.filepath)[1]
-        path, count, mode = self.filepath, self.count, self.mode
-        return lambda progress, cancel: envmap.extract_lights(pixels, count, mode, name=path,
-                                                              progress=progress, cancel=cancel)
-
-    def finish(self, context, lights):
-        coll = sun_lamps.build_static_lamps(context.scene, lights)
-        return _with_warnings(f"{lights.count} sun lamps in '{coll.name}'", self._warnings)
+# Operator property -> the scene setting it defaults to.
+LIGHT_SETTINGS = {"count": "light_count", "mode": "light_mode", "set_world": "set_world", "hybrid": "hybrid",
+                  "hybrid_solid_angle": "hybrid_solid_angle"}
+STIPPLE_SETTINGS = {"count": "stipple_count", "iterations": "stipple_iterations", "seed": "seed",
+                    "size_variation": "size_variation", "shape": "shape"}
 
 
-class DI_OT_animate_envmaps(jobs.JobOperator, bpy.types.Operator):
-    """Key sun lamps that move between two or more environment maps by optimal transport
-    (without maps given, the maps and settings of the scene's Displacement panel are used)"""
-    bl_idname = "di.animate_envmaps"
-    bl_label = "Animate Between Environment Maps"
-    bl_options = {"REGISTER", "UNDO", "PRESET"}
+def _settings_fill(op, context, mapping):
+    """Properties the caller did not set take the scene's (panel's) values."""
+    st = context.scene.di_settings
+    for prop, setting in mapping.items():
+        if not op.properties.is_property_set(prop):
+            setattr(op, prop, getattr(st, setting))
 
-    maps: CollectionProperty(type=props.DI_EnvmapKey, name="Maps")
-    count: IntProperty(name="Lights", default=64, min=1, max=5000)
-    mode: EnumProperty(name="Mode", items=props.LIGHT_MODES, default="luminance")
-    set_world: bpy.props.BoolProperty(name="Camera Sees Maps", default=True)
-    hybrid: bpy.props.BoolProperty(name="Hybrid", default=False, description=props.HYBRID_HELP)
-    hybrid_solid_angle: FloatProperty(name="Concentrated Solid Angle", default=0.02, min=1e-5, max=12.0,
-                                      description=props.HYBRID_ANGLE_HELP)
 
-    def prepare(self, context):
-        _default_count(self, context, "light_count")
-        # Called with no maps (the panel's button), it takes the maps and settings of the scene.
-        if not self.maps:
-            st = context.scene.di_settings
-            for item in st.envmaps:
-                new = self.maps.add()
-                new.filepath, new.frame = item.filepath, item.frame
-            self.count, self.mode, self.set_world = st.light_count, st.light_mode, st.set_world
-            self.hybrid, self.hybrid_solid_angle = st.hybrid, st.hybrid_solid_angle
-        entries = sorted(((m.frame, m.filepath) for m in self.maps), key=lambda e: e[0])
-        if len(entries) < 2:
-            raise ValueError("give at least two environment maps with frames")
-        frames = [f for f, _ in entries]
-        if len(set(frames)) != len(frames):
-            raise ValueError(f"two maps share a frame: {frames}")
-        loaded = [sun_lamps.read_map(path) for _, path in entries]
-        self._warnings = [w for (_, px), (_, path) in zip(loaded, entries) for w in envmap.validate(px, path)[1]]
-        names = [path for _, path in entries]
-        count, mode, limit = self.count, self.mode, prefs.time_limit(context)
-        hybrid, solid_angle = self.hybrid, self.hybrid_solid_angle
-        self._images, self._frames, self._names = [img for img, _ in loaded], frames, names
+def _keys(items, what):
+    """(frame, absolute path) of list entries, sorted by frame; clear errors otherwise."""
+    entries = sorted(((item.frame, bpy.path.abspath(item.filepath)) for item in items if item.filepath),
+                     key=lambda e: e[0])
+    if len(entries) < 2:
+        raise InputError(f"add at least two {what} to the list (Displacement panel), found {len(entries)}")
+    frames = [f for f, _ in entries]
+    for a, b in zip(entries, entries[1:]):
+        if a[0] == b[0]:
+            raise InputError(f"{os.path.basename(a[1])} and {os.path.basename(b[1])} share frame {a[0]}")
+    return frames, [p for _, p in entries]
 
-        def work(progress, cancel):
-            residuals, sources = [], []
-            for (_, px), name in zip(loaded, names):
-                if hybrid:  # only the concentrated part becomes lamps; the rest stays in the world
-                    px, rest, _ = envmap.split_concentrated(px, solid_angle, name=name)
-                    residuals.append(rest)
-                sources.append(px)
-            sets = [envmap.extract_lights(px, count, mode, name=name, progress=progress, cancel=cancel)
-                    for px, name in zip(sources, names)]
-            return envmap.interpolate_sequence(sets, max_seconds=limit, progress=progress, cancel=cancel), residuals
 
-        return work
-
-    def finish(self, context, result):
-        paths, residuals = result
-        coll = sun_lamps.build_animated_lamps(context.scene, paths, self._frames)
-        if residuals:
-            import os
-            lighting = [sun_lamps.residual_image(f"DI Residual {os.path.basename(n)}", r)
-                        for n, r in zip(self._names, residuals)]
-            try:
-                sun_lamps.build_world(context.scene, self._images, self._frames, lighting_images=lighting)
-            except BaseException:
-                for img in lighting:
-                    bpy.data.images.remove(img)
-                raise
-        elif self.set_world:
-            sun_lamps.build_world(context.scene, self._images, self._frames)
-        kind = "hybrid: lamps for the concentrated light, residual maps in the world" if residuals else "lamps"
-        return _with_warnings(f"{paths.lamps} lamps keyed over frames {self._frames[0]}-{self._frames[-1]} "
-                              f"in '{coll.name}' ({kind})", self._warnings)
+def _other_lamps_note(context, role):
+    other = {scene_data.ROLE_MAP_LIGHTS: scene_data.ROLE_LAMPS, scene_data.ROLE_LAMPS: scene_data.ROLE_MAP_LIGHTS}[role]
+    coll = scene_data.find_owned_collection(context.scene, other)
+    if coll is None or coll.hide_render:
+        return ""
+    return f"; note: '{coll.name}' ({scene_data.ROLE_LABELS[other]}) also lights the scene"
 
 
 def _with_warnings(message, warnings):
@@ -107,25 +55,144 @@ def _with_warnings(message, warnings):
     return message if not warnings else f"{message}; warning: {'; '.join(warnings)}"
 
 
-def _default_count(op, context, name):
-    """A count the caller did not give comes from the add-on preferences."""
-    if not op.properties.is_property_set("count"):
-        op.count = getattr(prefs.get(context), name)
+class LoadingOperator(jobs.JobOperator):
+    """Images loaded in prepare are removed again on any failure, and after success unless
+    the result uses them."""
+
+    def _loader(self):
+        self._images = scene_data.LoadedImages()
+        return self._images
+
+    def discard(self, context):
+        images = getattr(self, "_images", None)
+        if images is not None:
+            images.release()
+
+
+class DI_OT_envmap_to_lights(LoadingOperator, bpy.types.Operator):
+    """Split an environment map into sun lamps that carry all of its energy (the active map
+    of the list when run from the panel; a file browser from a menu or search)"""
+    bl_idname = "di.envmap_to_lights"
+    bl_label = "Environment Map to Lights"
+    bl_options = {"REGISTER", "UNDO", "PRESET"}
+    file_property = "filepath"
+
+    filepath: StringProperty(name="Map", subtype="FILE_PATH", options={"SKIP_SAVE"})
+    filter_glob: StringProperty(default="*.exr;*.hdr", options={"HIDDEN"})
+    count: IntProperty(name="Lights", default=defaults.LIGHT_COUNT, min=1, max=5000)
+    mode: EnumProperty(name="Mode", items=props.LIGHT_MODES, default="luminance")
+
+    def prepare(self, context):
+        _settings_fill(self, context, {"count": "light_count", "mode": "light_mode"})
+        _, pixels = self._loader().load(self.filepath, EnvmapError)
+        path = bpy.path.abspath(self.filepath)
+        rgb, self._warnings = envmap.validate(pixels[..., :3], path)
+        count, mode = self.count, self.mode
+        return lambda progress, cancel: envmap.extract_lights(rgb, count, mode, name=path, progress=progress,
+                                                              cancel=cancel)
+
+    def finish(self, context, lights):
+        name = os.path.basename(self.filepath)
+        coll = sun_lamps.build_lamps(context.scene, envmap.LightPaths.still(lights), None,
+                                     scene_data.ROLE_MAP_LIGHTS, "DI Map Lights", f"{lights.count} lamps from {name}")
+        self._images.release()
+        note = _other_lamps_note(context, scene_data.ROLE_MAP_LIGHTS)
+        return _with_warnings(f"{lights.count} sun lamps from {name} in '{coll.name}'{note}", self._warnings)
+
+
+class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
+    """Key sun lamps that move between the environment maps of the list, at their frames,
+    by optimal transport on the sphere"""
+    bl_idname = "di.animate_envmaps"
+    bl_label = "Animate Between Environment Maps"
+    bl_options = {"REGISTER", "UNDO", "PRESET"}
+
+    count: IntProperty(name="Lights", default=defaults.LIGHT_COUNT, min=1, max=5000)
+    mode: EnumProperty(name="Mode", items=props.LIGHT_MODES, default="luminance")
+    set_world: BoolProperty(name="Camera Sees Maps", default=True,
+                            description="World shows the cross-faded maps to the camera; lamps do the lighting")
+    hybrid: BoolProperty(name="Hybrid", default=False, description=props.HYBRID_HELP)
+    hybrid_solid_angle: FloatProperty(name="Concentrated Solid Angle", default=defaults.CONCENTRATED_SOLID_ANGLE,
+                                      min=1e-5, max=12.0, description=props.HYBRID_ANGLE_HELP)
+
+    @classmethod
+    def poll(cls, context):
+        if not super().poll(context):
+            return False
+        st = getattr(context.scene, "di_settings", None)
+        if st is None or sum(1 for item in st.envmaps if item.filepath) < 2:
+            cls.poll_message_set("Add at least two environment maps to the list")
+            return False
+        return True
+
+    def prepare(self, context):
+        _settings_fill(self, context, LIGHT_SETTINGS)
+        frames, paths = _keys(context.scene.di_settings.envmaps, "environment maps")
+        loader = self._loader()
+        loaded = [loader.load(p, EnvmapError) for p in paths]
+        cleaned = [envmap.validate(px[..., :3], p) for (_, px), p in zip(loaded, paths)]
+        self._warnings = [w for _, ws in cleaned for w in ws]
+        self._frames, self._paths = frames, paths
+        self._blender_images = [img for img, _ in loaded]
+        count, mode, limit = self.count, self.mode, prefs.time_limit(context)
+        hybrid, solid_angle = self.hybrid, self.hybrid_solid_angle
+        maps = [rgb for rgb, _ in cleaned]
+
+        def work(progress, cancel):
+            residuals, sources = [], []
+            for px, name in zip(maps, paths):
+                if hybrid:  # only the concentrated part becomes lamps; the rest stays in the world
+                    px, rest, _ = envmap.split_concentrated(px, solid_angle, name=name)
+                    residuals.append(rest)
+                sources.append(px)
+            sets = [envmap.extract_lights(px, count, mode, name=name, progress=progress, cancel=cancel)
+                    for px, name in zip(sources, paths)]
+            return envmap.interpolate_sequence(sets, max_seconds=limit, progress=progress, cancel=cancel), residuals
+
+        return work
+
+    def finish(self, context, result):
+        paths, residuals = result
+        frames = self._frames
+        summary = f"{paths.lamps} lamps, {len(frames)} maps, frames {frames[0]}-{frames[-1]}"
+        coll = sun_lamps.build_lamps(context.scene, paths, frames, scene_data.ROLE_LAMPS, "DI Sun Lamps", summary)
+        keep = ()
+        if residuals:
+            lighting = [sun_lamps.residual_image(f"DI Residual {os.path.basename(n)}", r)
+                        for n, r in zip(self._paths, residuals)]
+            try:
+                sun_lamps.build_world(context.scene, self._blender_images, frames, lighting_images=lighting)
+            except BaseException:
+                for img in lighting:
+                    bpy.data.images.remove(img)
+                raise
+            keep = self._blender_images
+        elif self.set_world:
+            sun_lamps.build_world(context.scene, self._blender_images, frames)
+            keep = self._blender_images
+        self._images.release(keep)
+        kind = "hybrid: lamps for the concentrated light, residual maps in the world" if residuals else "lamps"
+        note = _other_lamps_note(context, scene_data.ROLE_LAMPS)
+        return _with_warnings(f"{paths.lamps} lamps keyed over frames {frames[0]}-{frames[-1]} "
+                              f"in '{coll.name}' ({kind}){note}", self._warnings)
 
 
 def _auto_radius(size, count):
     return 0.3 * (size[0] * size[1] / max(count, 1)) ** 0.5
 
 
-class DI_OT_image_to_stipples(jobs.JobOperator, bpy.types.Operator):
-    """Turn an image into stipple dots (weighted Voronoi stippling)"""
+class DI_OT_image_to_stipples(LoadingOperator, bpy.types.Operator):
+    """Turn an image into stipple dots (weighted Voronoi stippling): the active image of the
+    list when run from the panel; a file browser from a menu or search"""
     bl_idname = "di.image_to_stipples"
     bl_label = "Image to Stipples"
     bl_options = {"REGISTER", "UNDO", "PRESET"}
+    file_property = "filepath"
 
-    filepath: StringProperty(name="Image", subtype="FILE_PATH")
-    count: IntProperty(name="Stipples", default=4000, min=1, max=100000)
-    iterations: IntProperty(name="Lloyd Iterations", default=30, min=0, max=500)
+    filepath: StringProperty(name="Image", subtype="FILE_PATH", options={"SKIP_SAVE"})
+    filter_glob: StringProperty(default="*" + ";*".join(props.IMAGE_EXTENSIONS), options={"HIDDEN"})
+    count: IntProperty(name="Stipples", default=defaults.STIPPLE_COUNT, min=1, max=100000)
+    iterations: IntProperty(name="Lloyd Iterations", default=defaults.LLOYD_ITERATIONS, min=0, max=500)
     seed: IntProperty(name="Seed", default=0, min=0)
     dot_radius: FloatProperty(name="Dot Radius (px)", default=0.0, min=0.0, description="0: from the stipple spacing")
     size_variation: FloatProperty(name="Size Variation", default=0.0, min=0.0, max=1.0,
@@ -133,8 +200,9 @@ class DI_OT_image_to_stipples(jobs.JobOperator, bpy.types.Operator):
     shape: EnumProperty(name="Shape", default="DOTS", items=props.STIPPLE_SHAPES)
 
     def prepare(self, context):
-        _default_count(self, context, "stipple_count")
-        px = stipples.read_image(self.filepath)
+        _settings_fill(self, context, STIPPLE_SETTINGS)
+        _, px = self._loader().load(self.filepath, StippleError)
+        self._images.release()  # only the pixels are needed
         self._pixels = px
         self._size = (px.shape[1], px.shape[0])
         count, iterations, seed = self.count, self.iterations, self.seed
@@ -145,49 +213,50 @@ class DI_OT_image_to_stipples(jobs.JobOperator, bpy.types.Operator):
         radius = self.dot_radius or _auto_radius(self._size, self.count)
         radius = stipple.dot_radii(self._pixels, pts, radius, self.size_variation)
         angles = stipple.orientations(self._pixels, pts) if self.shape == "LINES" else None
-        coll = stipples.build(context.scene, "DI Stipples", pts, self._size, radius, angles=angles)
-        return f"{len(pts)} stipples in '{coll.name}'"
+        name = os.path.basename(self.filepath)
+        coll = stipples.build(context.scene, scene_data.ROLE_STIPPLES, "DI Stipples", pts, self._size, radius,
+                              angles=angles, summary=f"{len(pts)} stipples of {name}")
+        return f"{len(pts)} stipples of {name} in '{coll.name}'"
 
 
-class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
-    """Stipple two images (or a sequence) and warp one into the next along collision-free
-    straight paths"""
+class DI_OT_animate_stipple_warp(LoadingOperator, bpy.types.Operator):
+    """Stipple the images of the list and warp each into the next, at their frames, along
+    collision-free straight paths"""
     bl_idname = "di.animate_stipple_warp"
     bl_label = "Animate Stipple Warp"
     bl_options = {"REGISTER", "UNDO", "PRESET"}
 
-    image_a: StringProperty(name="Image A", subtype="FILE_PATH")
-    image_b: StringProperty(name="Image B", subtype="FILE_PATH")
-    count: IntProperty(name="Stipples", default=4000, min=1, max=100000)
-    iterations: IntProperty(name="Lloyd Iterations", default=30, min=0, max=500)
+    count: IntProperty(name="Stipples", default=defaults.STIPPLE_COUNT, min=1, max=100000)
+    iterations: IntProperty(name="Lloyd Iterations", default=defaults.LLOYD_ITERATIONS, min=0, max=500)
     seed: IntProperty(name="Seed", default=0, min=0)
-    frame_start: IntProperty(name="Start", default=1)
-    frame_end: IntProperty(name="End", default=100)
     size_variation: FloatProperty(name="Size Variation", default=0.0, min=0.0, max=1.0,
                                   description="Dots grow with the local darkness and blend to their partner's size "
                                               "(two images only)")
-    images: CollectionProperty(type=props.DI_StippleKey, name="Sequence",
-                               description="Three or more images with frames (instead of Image A/B and the range)")
     shape: EnumProperty(name="Shape", default="DOTS", items=props.STIPPLE_SHAPES)
 
+    @classmethod
+    def poll(cls, context):
+        if not super().poll(context):
+            return False
+        st = getattr(context.scene, "di_settings", None)
+        if st is None or sum(1 for item in st.stipple_images if item.filepath) < 2:
+            cls.poll_message_set("Add at least two images to the list")
+            return False
+        return True
+
     def prepare(self, context):
-        _default_count(self, context, "stipple_count")
-        if self.images:
-            entries = sorted(((item.frame, item.filepath) for item in self.images), key=lambda e: e[0])
-        else:
-            entries = [(self.frame_start, self.image_a), (self.frame_end, self.image_b)]
-        frames = [f for f, _ in entries]
-        if len(entries) < 2:
-            raise ValueError("give at least two images")
-        if any(b <= a for a, b in zip(frames, frames[1:])):
-            raise ValueError(f"frame range {'-'.join(map(str, frames))} is empty or reversed")
-        if (self.size_variation > 0 or self.shape == "LINES") and len(entries) > 2:
-            raise ValueError("size variation and lines blend between two images; use dots of one size for a sequence")
-        pixels = [stipples.read_image(path) for _, path in entries]
+        _settings_fill(self, context, STIPPLE_SETTINGS)
+        frames, paths = _keys(context.scene.di_settings.stipple_images, "images")
+        if (self.size_variation > 0 or self.shape == "LINES") and len(paths) > 2:
+            raise InputError("size variation and lines blend between two images; use dots of one size for a sequence")
+        loader = self._loader()
+        pixels = [loader.load(p, StippleError)[1] for p in paths]
+        loader.release()
         h0, w0 = pixels[0].shape[:2]
-        for px in pixels[1:]:
+        for px, p in zip(pixels[1:], paths[1:]):
             if abs(px.shape[1] / px.shape[0] - w0 / h0) > 1e-3 * w0 / h0:
-                raise ValueError(f"images differ in aspect: {w0}x{h0} and {px.shape[1]}x{px.shape[0]}")
+                raise InputError(f"images differ in aspect: {os.path.basename(paths[0])} is {w0}x{h0}, "
+                                 f"{os.path.basename(p)} is {px.shape[1]}x{px.shape[0]}")
         self._size, self._frames = (w0, h0), frames
         count, iterations, seed, limit = self.count, self.iterations, self.seed, prefs.time_limit(context)
         variation, radius, lines = self.size_variation, _auto_radius(self._size, count), self.shape == "LINES"
@@ -211,10 +280,43 @@ class DI_OT_animate_stipple_warp(jobs.JobOperator, bpy.types.Operator):
     def finish(self, context, result):
         keyed, radii, turns = result
         two = len(keyed) == 2
-        coll = stipples.build(context.scene, "DI Stipple Warp", keyed[0], self._size, radii[0], keyed[1:],
-                              self._frames, radius_b=radii[1] if two else None,
-                              angles=turns[0] if turns else None, angles_b=turns[1] if turns else None)
-        return f"{self.count} stipples warp over frames {self._frames[0]}-{self._frames[-1]} in '{coll.name}'"
+        frames = self._frames
+        summary = f"{self.count} stipples, {len(frames)} images, frames {frames[0]}-{frames[-1]}"
+        coll = stipples.build(context.scene, scene_data.ROLE_WARP, "DI Stipple Warp", keyed[0], self._size, radii[0],
+                              keyed[1:], frames, radius_b=radii[1] if two else None,
+                              angles=turns[0] if turns else None, angles_b=turns[1] if turns else None,
+                              summary=summary)
+        return f"{self.count} stipples warp over frames {frames[0]}-{frames[-1]} in '{coll.name}'"
 
 
-CLASSES = [DI_OT_envmap_to_lights, DI_OT_animate_envmaps, DI_OT_image_to_stipples, DI_OT_animate_stipple_warp]
+class DI_OT_select_result(bpy.types.Operator):
+    """Select the objects an operator of this add-on built (its collection)"""
+    bl_idname = "di.select_result"
+    bl_label = "Select Result"
+    bl_options = {"REGISTER", "UNDO"}
+
+    role: EnumProperty(name="Result", items=[(r, label, "") for r, label in scene_data.ROLE_LABELS.items()])
+
+    @classmethod
+    def poll(cls, context):
+        return context.view_layer is not None
+
+    def execute(self, context):
+        coll = scene_data.find_owned_collection(context.scene, self.role)
+        if coll is None:
+            self.report({"ERROR"}, f"no {scene_data.ROLE_LABELS[self.role]} in this scene yet")
+            return {"CANCELLED"}
+        visible = set(context.view_layer.objects)
+        for ob in context.view_layer.objects:
+            ob.select_set(False)
+        chosen = [ob for ob in coll.all_objects if ob in visible]
+        for ob in chosen:
+            ob.select_set(True)
+        if chosen:
+            context.view_layer.objects.active = chosen[0]
+        self.report({"INFO"}, f"selected {len(chosen)} objects of '{coll.name}'")
+        return {"FINISHED"}
+
+
+CLASSES = [DI_OT_envmap_to_lights, DI_OT_animate_envmaps, DI_OT_image_to_stipples, DI_OT_animate_stipple_warp,
+           DI_OT_select_result]

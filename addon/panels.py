@@ -1,49 +1,97 @@
-"""Sidebar tab "Displacement" in the 3D View, and the same controls in World properties."""
+"""Sidebar tab "Displacement" in the 3D View (and the map controls in World properties):
+the lists, the settings the operators use, the buttons, and what was built last."""
 import bpy
 
-from . import jobs
+from . import jobs, scene_data
+
+
+def draw_key_list(layout, st, target, collection, index):
+    row = layout.row()
+    row.template_list("DI_UL_keys", target, st, collection, st, index, rows=3)
+    side = row.column(align=True)
+    side.operator("di.list_add", icon="ADD", text="").target = target
+    side.operator("di.list_remove", icon="REMOVE", text="").target = target
+    side.separator()
+    up = side.operator("di.list_move", icon="TRIA_UP", text="")
+    up.target, up.direction = target, "UP"
+    down = side.operator("di.list_move", icon="TRIA_DOWN", text="")
+    down.target, down.direction = target, "DOWN"
+    layout.operator("di.list_distribute", icon="TIME").target = target
+
+
+def draw_result(layout, scene, role):
+    """What the operator of this role built last, with a button to select it."""
+    coll = scene_data.find_owned_collection(scene, role)
+    if coll is None:
+        return
+    box = layout.box()
+    row = box.row()
+    row.label(text=f"{scene_data.ROLE_LABELS[role]}: {coll.get(scene_data.SUMMARY_KEY, '')}", icon="OUTLINER_COLLECTION")
+    row.operator("di.select_result", text="", icon="RESTRICT_SELECT_OFF").role = role
+
+
+def _active(items, index):
+    return items[index] if 0 <= index < len(items) else None
 
 
 def draw_envmap(layout, scene):
     st = scene.di_settings
     col = layout.column()
     jobs.draw_progress(col)
-    for item in st.envmaps:
-        row = col.row(align=True)
-        row.prop(item, "filepath", text="")
-        row.prop(item, "frame", text="")
+    draw_key_list(col, st, "MAPS", "envmaps", "envmap_index")
     col.prop(st, "light_count")
     col.prop(st, "light_mode")
     col.prop(st, "set_world")
     col.prop(st, "hybrid")
     if st.hybrid:
         col.prop(st, "hybrid_solid_angle")
-    op = col.operator("di.envmap_to_lights")
-    if st.envmaps:
-        op.filepath = st.envmaps[0].filepath
-        op.count, op.mode = st.light_count, st.light_mode
-    col.operator("di.animate_envmaps")
+    active = _active(st.envmaps, st.envmap_index)
+    row = col.row()
+    row.enabled = active is not None and bool(active.filepath)
+    op = row.operator("di.envmap_to_lights", icon="LIGHT_SUN")
+    if active is not None:
+        op.filepath = active.filepath
+    col.operator("di.animate_envmaps", icon="ANIM")
+    draw_result(col, scene, scene_data.ROLE_MAP_LIGHTS)
+    draw_result(col, scene, scene_data.ROLE_LAMPS)
 
 
-class EnvmapPanel:
-    """The same environment-map controls, shown in two places."""
+def draw_stipples(layout, scene):
+    st = scene.di_settings
+    col = layout.column()
+    jobs.draw_progress(col)
+    draw_key_list(col, st, "IMAGES", "stipple_images", "stipple_index")
+    for name in ("stipple_count", "stipple_iterations", "seed", "size_variation", "shape"):
+        col.prop(st, name)
+    active = _active(st.stipple_images, st.stipple_index)
+    row = col.row()
+    row.enabled = active is not None and bool(active.filepath)
+    op = row.operator("di.image_to_stipples", icon="PARTICLES")
+    if active is not None:
+        op.filepath = active.filepath
+    col.operator("di.animate_stipple_warp", icon="ANIM")
+    draw_result(col, scene, scene_data.ROLE_STIPPLES)
+    draw_result(col, scene, scene_data.ROLE_WARP)
 
-    def draw(self, context):
-        draw_envmap(self.layout, context.scene)
 
-
-class DI_PT_envmap_view3d(EnvmapPanel, bpy.types.Panel):
+class DI_PT_envmap_view3d(bpy.types.Panel):
     bl_label = "Environment Maps"
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Displacement"
 
+    def draw(self, context):
+        draw_envmap(self.layout, context.scene)
 
-class DI_PT_envmap_world(EnvmapPanel, bpy.types.Panel):
+
+class DI_PT_envmap_world(bpy.types.Panel):
     bl_label = "Displacement Interpolation"
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
     bl_context = "world"
+
+    def draw(self, context):
+        draw_envmap(self.layout, context.scene)
 
 
 class DI_PT_stipples_view3d(bpy.types.Panel):
@@ -53,18 +101,7 @@ class DI_PT_stipples_view3d(bpy.types.Panel):
     bl_category = "Displacement"
 
     def draw(self, context):
-        st = context.scene.di_settings
-        col = self.layout.column()
-        jobs.draw_progress(col)
-        for name in ("stipple_image_a", "stipple_image_b", "stipple_count", "stipple_iterations", "seed",
-                     "frame_start", "frame_end"):
-            col.prop(st, name)
-        op = col.operator("di.image_to_stipples")
-        op.filepath, op.count, op.iterations, op.seed = st.stipple_image_a, st.stipple_count, st.stipple_iterations, st.seed
-        op = col.operator("di.animate_stipple_warp")
-        op.image_a, op.image_b = st.stipple_image_a, st.stipple_image_b
-        op.count, op.iterations, op.seed = st.stipple_count, st.stipple_iterations, st.seed
-        op.frame_start, op.frame_end = st.frame_start, st.frame_end
+        draw_stipples(self.layout, context.scene)
 
 
 CLASSES = [DI_PT_envmap_view3d, DI_PT_envmap_world, DI_PT_stipples_view3d]

@@ -1,38 +1,14 @@
 """Stipple objects: one vertex per stipple, dots (a point cloud) or line strokes made by
 geometry nodes, and warps as absolute shape keys keyed on eval_time (plain data, no handlers)."""
-import os
-
 import bpy
 import numpy as np
 
-from ..core.stipple import StippleError
+from ..core.errors import InputError
 from . import keys, scene_data
 
-ROLE_STIPPLES = "stipples"
 NODE_GROUP = "DI Stipple Dots"
 MIX_SOCKET = "Radius Mix"  # modifier input, keyed 0 -> 1 with the warp: radius -> radius_b
 LINES_SOCKET = "Lines"     # modifier input: instance short lines along the "angle" attribute
-
-
-def read_image(path):
-    """RGBA pixels, top row first, through Blender's image loader."""
-    path = bpy.path.abspath(path)
-    if not os.path.isfile(path):
-        raise StippleError(f"image not found: {path}")
-    try:
-        img = bpy.data.images.load(path, check_existing=True)
-    except RuntimeError as exc:
-        raise StippleError(f"{path}: Blender cannot read this image ({exc})") from exc
-    w, h = img.size
-    if w == 0 or h == 0:
-        raise StippleError(f"{path}: the image is empty or corrupt")
-    px = np.empty(w * h * img.channels, np.float32)
-    img.pixels.foreach_get(px)
-    px = px.reshape(h, w, img.channels)[::-1]
-    if img.channels < 4:
-        px = np.concatenate([px[..., :3] if img.channels >= 3 else np.repeat(px[..., :1], 3, -1),
-                             np.ones((h, w, 1), np.float32)], axis=-1)
-    return px.copy()
 
 
 def to_plane(points, size):
@@ -47,7 +23,7 @@ def dot_group():
     ng = bpy.data.node_groups.get(NODE_GROUP)
     if ng is not None and scene_data.owned(ng):
         return ng
-    ng = scene_data.tag(bpy.data.node_groups.new(NODE_GROUP, "GeometryNodeTree"), ROLE_STIPPLES)
+    ng = scene_data.tag(bpy.data.node_groups.new(NODE_GROUP, "GeometryNodeTree"), scene_data.ROLE_SHARED)
     ng.interface.new_socket(name="Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
     mix_socket = ng.interface.new_socket(name=MIX_SOCKET, in_out="INPUT", socket_type="NodeSocketFloat")
     mix_socket.default_value, mix_socket.min_value, mix_socket.max_value = 0.0, 0.0, 1.0
@@ -146,17 +122,16 @@ def set_modifier_input(mod, name, value):
 def dot_material():
     mat = bpy.data.materials.get("DI Stipple Ink")
     if mat is None or not scene_data.owned(mat):
-        mat = scene_data.tag(bpy.data.materials.new("DI Stipple Ink"), ROLE_STIPPLES)
+        mat = scene_data.tag(bpy.data.materials.new("DI Stipple Ink"), scene_data.ROLE_SHARED)
         mat.diffuse_color = (0.02, 0.02, 0.02, 1.0)
-        mat.use_nodes = True
-        bsdf = mat.node_tree.nodes.get("Principled BSDF")
+        bsdf = keys.ensure_nodes(mat).nodes.get("Principled BSDF")
         if bsdf is not None:
             bsdf.inputs["Base Color"].default_value = (0.02, 0.02, 0.02, 1.0)
     return mat
 
 
-def build(scene, name, points_a, size, radius, points_b=None, frames=None, radius_b=None, angles=None,
-          angles_b=None):
+def build(scene, role, name, points_a, size, radius, points_b=None, frames=None, radius_b=None, angles=None,
+          angles_b=None, summary=""):
     """One object: vertices at points_a; with points_b (one array, or a list for a sequence),
     absolute shape keys move each vertex on straight lines through its positions at
     frames[0], frames[1], ... ``radius`` (pixels) is one value or one per stipple;
@@ -166,23 +141,23 @@ def build(scene, name, points_a, size, radius, points_b=None, frames=None, radiu
     verts_a = to_plane(points_a, size)
     targets = [] if points_b is None else ([points_b] if isinstance(points_b, np.ndarray) else list(points_b))
     if targets and len(frames) != len(targets) + 1:
-        raise ValueError(f"{len(targets) + 1} stipple keys need as many frames, got {list(frames)}")
+        raise InputError(f"{len(targets) + 1} stipple keys need as many frames, got {list(frames)}")
     if (radius_b is not None or angles_b is not None) and len(targets) != 1:
-        raise ValueError("dot sizes and stroke angles blend between two keys only")
+        raise InputError("dot sizes and stroke angles blend between two keys only")
     verts_b = [to_plane(t, size) for t in targets] or None
     px_to_plane = 2.0 / max(size)
     dot = np.broadcast_to(np.asarray(radius, float) * px_to_plane, (len(verts_a),))
     dot_b = dot if radius_b is None else np.broadcast_to(np.asarray(radius_b, float) * px_to_plane, (len(verts_a),))
 
     def stipples(coll):
-        mesh = scene_data.tag(bpy.data.meshes.new(name), ROLE_STIPPLES)
+        mesh = scene_data.tag(bpy.data.meshes.new(name), role)
         mesh.vertices.add(len(verts_a))
         mesh.vertices.foreach_set("co", verts_a.astype(np.float32).ravel())
         for attr_name, values in (("radius", dot), ("radius_b", dot_b)):
             attr = mesh.attributes.new(attr_name, "FLOAT", "POINT")
             attr.data.foreach_set("value", np.ascontiguousarray(values, np.float32))
         mesh.update()
-        ob = scene_data.tag(bpy.data.objects.new(name, mesh), ROLE_STIPPLES)
+        ob = scene_data.tag(bpy.data.objects.new(name, mesh), role)
         coll.objects.link(ob)
         mod = ob.modifiers.new("Stipple Dots", "NODES")
         mod.node_group = dot_group()
@@ -198,19 +173,18 @@ def build(scene, name, points_a, size, radius, points_b=None, frames=None, radiu
             return
         if radius_b is not None or angles_b is not None:
             keys.set_keys(ob, modifier_input_path(mod, MIX_SOCKET), 0, frames, [0.0, 1.0])
-            scene_data.tag(ob.animation_data.action, ROLE_STIPPLES)
+            scene_data.tag(ob.animation_data.action, role)
         ob.shape_key_add(name="Source", from_mix=False)
         for k, verts in enumerate(verts_b):
             target = ob.shape_key_add(name="Target" if len(verts_b) == 1 else f"Key {k + 1}", from_mix=False)
             target.data.foreach_set("co", verts.astype(np.float32).ravel())
         key = mesh.shape_keys
-        scene_data.tag(key, ROLE_STIPPLES)
+        scene_data.tag(key, role)
         key.use_relative = False
         for kb in key.key_blocks:
             kb.interpolation = "KEY_LINEAR"
         # Absolute keys sit at eval_time 0, 10, 20...: key eval_time through them linearly.
         keys.set_keys(key, "eval_time", 0, frames, [kb.frame for kb in key.key_blocks])
-        scene_data.tag(key.animation_data.action, ROLE_STIPPLES)
+        scene_data.tag(key.animation_data.action, role)
 
-    stipples.collection_name = name
-    return scene_data.replace_collection(scene, ROLE_STIPPLES, stipples)
+    return scene_data.replace_collection(scene, role, name, stipples, summary)

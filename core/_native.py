@@ -7,9 +7,10 @@ import numpy as np
 _c_double_p = ctypes.POINTER(ctypes.c_double)
 _c_int32_p = ctypes.POINTER(ctypes.c_int32)
 
-ABI_VERSION = 2
+ABI_VERSION = 3
 METRIC_CODES = {"dense": 0, "euclidean": 1, "sphere": 2, "torus": 3}
-STATUS_NAMES = {0: "optimal", 1: "iteration_limit", 2: "time_limit", 3: "cancelled"}
+STATUS_NAMES = {0: "optimal", 1: "iteration_limit", 2: "time_limit", 3: "cancelled",
+                -1: "input_error", -2: "out_of_memory", -3: "internal_error"}
 PHASE_NAMES = {0: "setup", 1: "shortlist", 2: "pivoting", 3: "full pricing", 4: "done"}
 
 
@@ -58,7 +59,10 @@ def library():
             raise NativeUnavailable(
                 "the native solver package 'displacement_interpolation_native' is not installed "
                 "(build it with 'make native')") from exc
-        path = pkg.library_path()
+        try:
+            path = pkg.library_path()
+        except OSError as exc:
+            raise NativeUnavailable(str(exc)) from exc
         try:
             lib = ctypes.CDLL(path)
         except OSError as exc:
@@ -135,7 +139,7 @@ def solve(a, b, metric, x, y, cost, periods, p, max_iterations, max_seconds, thr
                   ctypes.cast(err, ctypes.c_char_p), len(err))
     code = lib.di_solve(ctypes.byref(req), ctypes.byref(res), control._handle)
     if code < 0:
-        return {"status": "error", "message": err.value.decode("utf-8", "replace")}
+        return {"status": STATUS_NAMES.get(code, "internal_error"), "message": err.value.decode("utf-8", "replace")}
     k = int(res.nnz)
     return {
         "status": STATUS_NAMES[code],

@@ -16,6 +16,7 @@ import numpy as np
 from scipy import sparse
 
 from . import transport
+from .errors import InterpolationError
 from .manifold import make_manifold
 from .progress import check_cancel, report
 
@@ -76,13 +77,13 @@ def neighbor_widths(manifold, points, neighbor):
     """sigma_i = distance from x_i to its N-th nearest neighbour (paper, section 3.1)."""
     n = points.shape[0]
     if n < 2:
-        raise ValueError("an RBF fit needs at least two samples")
+        raise InterpolationError("an RBF fit needs at least two samples")
     k = min(neighbor, n - 1)
     dist, idx = manifold.tree(points).query(manifold.tree_coords(points), k=k + 1)
     sigma = manifold.distance(points, points[idx[:, k]])
     positive = sigma[sigma > 0]
     if positive.size == 0:
-        raise ValueError("all samples are at the same location")
+        raise InterpolationError("all samples are at the same location")
     return np.where(sigma > 0, sigma, positive.min())
 
 
@@ -125,7 +126,7 @@ def fit_rbf(manifold, points, values, neighbor=10, cutoff=4.0, sigma=None, targe
     truncated (sparse) kernel matrix."""
     values = np.asarray(values, float)
     if (values < 0).any():
-        raise ValueError("fit_rbf needs non-negative values (split signed functions first)")
+        raise InterpolationError("fit_rbf needs non-negative values (split signed functions first)")
     if sigma is None:
         sigma = neighbor_widths(manifold, points, neighbor)
     norm_f = float(np.linalg.norm(values))
@@ -211,22 +212,22 @@ class DisplacementInterpolation:
         vg = np.asarray(values_g, float).reshape(-1)
         for name, x, v in (("values_f", xf, vf), ("values_g", xg, vg)):
             if v.shape[0] != x.shape[0]:
-                raise ValueError(f"{name} has {v.shape[0]} values for {x.shape[0]} samples")
+                raise InterpolationError(f"{name} has {v.shape[0]} values for {x.shape[0]} samples")
             if not np.isfinite(v).all():
-                raise ValueError(f"{name} has non-finite values")
+                raise InterpolationError(f"{name} has non-finite values")
         if xf.shape[1] != xg.shape[1]:
-            raise ValueError(f"samples_f and samples_g differ in dimension: {xf.shape[1]} and {xg.shape[1]}")
+            raise InterpolationError(f"samples_f and samples_g differ in dimension: {xf.shape[1]} and {xg.shape[1]}")
         if not 1 <= int(bands) <= 8:
-            raise ValueError(f"bands must be between 1 and 8, got {bands}")
+            raise InterpolationError(f"bands must be between 1 and 8, got {bands}")
         if not 1 <= int(neighbor) <= 64:
-            raise ValueError(f"neighbor must be between 1 and 64, got {neighbor}")
+            raise InterpolationError(f"neighbor must be between 1 and 64, got {neighbor}")
         self.samples_f, self.values_f, self.samples_g, self.values_g = xf, vf, xg, vg
         self.p = p
         if method == "inverse_cdf":
             self._setup_cdf()
             return
         if method != "rbf":
-            raise ValueError(f"method must be 'rbf' or 'inverse_cdf', got {method!r}")
+            raise InterpolationError(f"method must be 'rbf' or 'inverse_cdf', got {method!r}")
         sig_f = neighbor_widths(self.manifold, xf, neighbor)
         sig_g = neighbor_widths(self.manifold, xg, neighbor)
         if band_scale is None:
@@ -263,7 +264,7 @@ class DisplacementInterpolation:
         if arr.ndim == 1:
             arr = arr[:, None]
         if arr.ndim != 2 or arr.shape[0] < 2 or not np.isfinite(arr).all():
-            raise ValueError(f"{name} must be a finite (n, d) array with n >= 2, got shape {np.shape(pts)}")
+            raise InterpolationError(f"{name} must be a finite (n, d) array with n >= 2, got shape {np.shape(pts)}")
         return arr
 
     @property
@@ -275,7 +276,7 @@ class DisplacementInterpolation:
         masses s_h * w (Eq. 3). Blended parts keep their place and scale their mass."""
         self._check_t(t)
         if self.method != "rbf":
-            raise ValueError("particles() needs method='rbf'")
+            raise InterpolationError("particles() needs method='rbf'")
         cs, ss, ms, sg, bd = [], [], [], [], []
         for pr in self.pairs:
             if pr.linear:
@@ -319,15 +320,15 @@ class DisplacementInterpolation:
     @staticmethod
     def _check_t(t):
         if not (np.isfinite(t) and 0.0 <= t <= 1.0):
-            raise ValueError(f"t must be in [0, 1], got {t!r}")
+            raise InterpolationError(f"t must be in [0, 1], got {t!r}")
 
     # --- 1D special case (section 3.5): closed-form inverse-CDF interpolation -----------
     def _setup_cdf(self):
         if self.samples_f.shape[1] != 1 or self.samples_g.shape[1] != 1:
-            raise ValueError("method='inverse_cdf' is for 1-D densities")
+            raise InterpolationError("method='inverse_cdf' is for 1-D densities")
         for name, v in (("values_f", self.values_f), ("values_g", self.values_g)):
             if (v < 0).any() or not v.any():
-                raise ValueError(f"{name} must be a non-negative density with positive mass")
+                raise InterpolationError(f"{name} must be a non-negative density with positive mass")
         self._cdf = [_Quantile(self.samples_f[:, 0], self.values_f), _Quantile(self.samples_g[:, 0], self.values_g)]
 
     def _evaluate_cdf(self, t, x):

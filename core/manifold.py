@@ -6,6 +6,8 @@ gamma(t) between paired points. Points are rows of (n, d) arrays.
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .errors import InterpolationError
+
 
 class Euclidean:
     name = "euclidean"
@@ -100,7 +102,7 @@ class Torus:
     def __init__(self, periods):
         self.periods = np.asarray(periods, float)
         if self.periods.ndim != 1 or not (self.periods > 0).all():
-            raise ValueError(f"torus periods must be a 1-D array of positive numbers, got {periods!r}")
+            raise InterpolationError(f"torus periods must be a 1-D array of positive numbers, got {periods!r}")
 
     def wrap(self, x):
         return np.mod(x, self.periods)
@@ -139,6 +141,6 @@ def make_manifold(name, periods=None):
         return Sphere()
     if name == "torus":
         if periods is None:
-            raise ValueError("manifold='torus' needs periods")
+            raise InterpolationError("manifold='torus' needs periods")
         return Torus(periods)
-    raise ValueError(f"manifold must be 'euclidean', 'sphere' or 'torus', got {name!r}")
+    raise InterpolationError(f"manifold must be 'euclidean', 'sphere' or 'torus', got {name!r}")

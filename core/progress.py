@@ -6,9 +6,7 @@ A cancel token is any object with ``is_set()`` (a ``threading.Event`` works).
 """
 import threading
 
-
-class OperationCancelled(RuntimeError):
-    """Raised when a cancel token was set while work was running."""
+from .errors import OperationCancelled
 
 
 class CancelToken(threading.Event):

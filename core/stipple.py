@@ -8,12 +8,9 @@ straight lines and never meet (the paths of an optimal quadratic plan do not col
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import transport
+from . import defaults, transport
+from .errors import StippleError
 from .progress import check_cancel, report
-
-
-class StippleError(ValueError):
-    """Bad image or parameters; the message names the value."""
 
 
 def density(image, *, gamma=1.0, contrast=1.0, invert=False):
@@ -41,7 +38,7 @@ def density(image, *, gamma=1.0, contrast=1.0, invert=False):
     return dark
 
 
-def stipple(image, count, *, iterations=30, seed=0, tolerance=0.01, supersample=1, gamma=1.0,
+def stipple(image, count=defaults.STIPPLE_COUNT, *, iterations=defaults.LLOYD_ITERATIONS, seed=0, tolerance=0.01, supersample=1, gamma=1.0,
             contrast=1.0, invert=False, energies=None, progress=None, cancel=None):
     """Weighted Voronoi stippling: ``count`` points (count, 2) in pixel units, deterministic
     for a seed. Lloyd iterations move each point to the density-weighted centroid of its

@@ -4,7 +4,6 @@
 potentials ``u, v`` with ``u[i] + v[j] <= c[i, j]`` for every pair and equality on the
 plan: a certificate of optimality anyone can check.
 """
-import os
 import threading
 from dataclasses import dataclass
 
@@ -12,24 +11,14 @@ import numpy as np
 
 from . import _native
 from ._native import NativeUnavailable
-from .progress import OperationCancelled, report
+from .errors import ResourceError, SolverCancelled, SolverLimitReached, TransportInputError
+from .progress import report
+from .system import available_memory
 
-__all__ = ["solve", "assign", "TransportResult", "AssignmentResult", "TransportInputError",
+__all__ = ["solve", "assign", "TransportResult", "AssignmentResult", "TransportInputError", "ResourceError",
            "SolverCancelled", "SolverLimitReached", "NativeUnavailable", "cost_matrix"]
 
 METRICS = ("sqeuclidean", "euclidean", "sphere", "torus")
-
-
-class TransportInputError(ValueError):
-    """An argument of solve/assign is malformed; the message names it."""
-
-
-class SolverCancelled(OperationCancelled):
-    """The solve was cancelled through its cancel token."""
-
-
-class SolverLimitReached(RuntimeError):
-    """The solve stopped on an explicit iteration or time limit before reaching optimality."""
 
 
 @dataclass
@@ -138,21 +127,6 @@ def _prepare(a, b, x, y, metric, p, periods, cost):
     return a, b, metric, x, y, None, periods_arr, p
 
 
-def available_memory():
-    """Bytes of memory available to a new allocation (Linux MemAvailable), or None if unknown."""
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
 def memory_estimate(n, m, dim):
     """Bytes the native solve will allocate: 48 candidate arcs of 16 B per source, ~64 B per
     node of the spanning tree and k-d tree, point copies, the returned plan and duals, and
@@ -251,7 +225,7 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
     need = memory_estimate(a.shape[0], b.shape[0], 0 if x is None else x.shape[1])
     have = available_memory()
     if have is not None and need > have:
-        raise TransportInputError(
+        raise ResourceError(
             f"a transport problem of {a.shape[0]} x {b.shape[0]} points needs about {need / 2**30:.2f} GiB "
             f"of solver memory, but only {have / 2**30:.2f} GiB is available")
 
@@ -300,8 +274,12 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
         raise outcome["error"]
     out = outcome["value"]
     status = out["status"]
-    if status == "error":
+    if status == "input_error":
         raise TransportInputError(out["message"])
+    if status == "out_of_memory":
+        raise ResourceError(f"the native solver ran out of memory on {a.shape[0]} x {b.shape[0]} points")
+    if status == "internal_error":  # a bug in the solver, not the caller's fault
+        raise RuntimeError(f"internal error in the native solver: {out['message']}")
     if status == "cancelled":
         raise SolverCancelled(f"transport solve cancelled after {out['iterations']} pivots")
     if status in ("iteration_limit", "time_limit"):

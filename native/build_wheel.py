@@ -1,11 +1,13 @@
-"""Compile the native transport solver and pack it as a wheel.
+"""Compile the native transport solver and pack it as a wheel, for any Blender platform.
 
-    python native/build_wheel.py [--out DIR] [--cxx g++] [--extra-flags "..."]
+    python native/build_wheel.py --target linux-x64 [--out DIR]     (also windows-x64,
+                                                                     macos-arm64, macos-x64)
+    python native/build_wheel.py --target host --cxx g++ --extra-flags "..."  (sanitizers)
 
-The library is plain C ABI (loaded with ctypes), so the wheel is tagged py3-none-<platform>
-and installs on every Python 3 (Blender 4.5's 3.11 and 5.1+'s 3.13 alike). On Linux the
-platform tag is manylinux_<glibc of the build machine>; build on an older glibc (for
-example in the manylinux_2_28 image, see .github/workflows/wheels.yml) to cover older systems.
+Cross-compiling uses zig's clang (the pinned ``ziglang`` package from PyPI: no SDK, no
+other toolchain). The library is plain C ABI loaded with ctypes, so the wheel is tagged
+py3-none-<platform> and installs on every Python 3 (Blender 4.5's 3.11 and 5.1+'s 3.13).
+Each target fixes its floor: glibc 2.28 on Linux, macOS 11.0; the tag says so.
 """
 import argparse
 import base64
@@ -23,12 +25,21 @@ DIST = "displacement_interpolation_native"
 VERSION = "0.1.0"
 SOURCES = [os.path.join(HERE, "src", "capi.cpp")]
 
+# Blender platform -> (zig target, wheel platform tag, library file name)
+TARGETS = {
+    "linux-x64": ("x86_64-linux-gnu.2.28", "manylinux_2_28_x86_64", "libdi_transport.so"),
+    "windows-x64": ("x86_64-windows-gnu", "win_amd64", "di_transport.dll"),
+    "macos-arm64": ("aarch64-macos.11.0", "macosx_11_0_arm64", "libdi_transport.dylib"),
+    "macos-x64": ("x86_64-macos.11.0", "macosx_11_0_x86_64", "libdi_transport.dylib"),
+}
+COMMON = ["-O3", "-std=c++17", "-shared", "-fvisibility=hidden", "-D_USE_MATH_DEFINES"]
 
-def library_name():
+
+def host_library_name():
     return {"win32": "di_transport.dll", "darwin": "libdi_transport.dylib"}.get(sys.platform, "libdi_transport.so")
 
 
-def platform_tag():
+def host_platform_tag():
     if sys.platform.startswith("linux"):
         libc, ver = platform.libc_ver()
         if libc != "glibc":
@@ -38,20 +49,40 @@ def platform_tag():
     return sysconfig.get_platform().replace("-", "_").replace(".", "_")
 
 
-def compile_library(out_dir, cxx, extra):
+def zig_command():
+    """zig's C++ driver from the ziglang package of this Python."""
+    try:
+        import ziglang  # noqa: F401
+    except ImportError:
+        raise SystemExit("the ziglang package is missing: pip install -r requirements-build.txt "
+                         "(or build for this machine with --target host)")
+    return [sys.executable, "-m", "ziglang", "c++"]
+
+
+def compile_library(target, out_dir, cxx="c++", extra=""):
+    """Build the shared library for a Blender platform (zig) or for this machine ("host",
+    the given compiler, "zig" meaning zig for the host). Returns its path."""
     os.makedirs(out_dir, exist_ok=True)
-    target = os.path.join(out_dir, library_name())
-    if sys.platform == "win32":
-        cmd = ["cl", "/O2", "/EHsc", "/std:c++17", "/LD", *SOURCES, f"/Fe:{target}"]
+    if target == "host":
+        name = host_library_name()
+        out = os.path.join(out_dir, name)
+        if cxx == "zig":
+            cmd = zig_command() + ["-target", "native", *COMMON, "-fPIC", "-pthread", *SOURCES, "-o", out]
+        else:
+            cmd = [cxx, *COMMON, "-fPIC", "-pthread", *SOURCES, "-o", out]
+            if sys.platform.startswith("linux"):
+                # Blender and other hosts bring their own libstdc++; don't depend on one.
+                cmd[1:1] = ["-static-libstdc++", "-static-libgcc"]
     else:
-        cmd = [cxx, "-O3", "-std=c++17", "-fPIC", "-shared", "-fvisibility=hidden", "-pthread", *SOURCES, "-o", target]
-        if sys.platform.startswith("linux"):
-            # Blender and other hosts bring their own libstdc++; don't depend on one.
-            cmd[1:1] = ["-static-libstdc++", "-static-libgcc"]
+        triple, _, name = TARGETS[target]
+        out = os.path.join(out_dir, name)
+        cmd = zig_command() + ["-target", triple, *COMMON, "-s", *SOURCES, "-o", out]
+        if target.startswith("linux"):
+            cmd[-3:-3] = ["-fPIC", "-pthread"]
     cmd += shlex.split(extra)
     print(" ".join(cmd), flush=True)
     subprocess.check_call(cmd)
-    return target
+    return out
 
 
 def _record_line(name, data):
@@ -59,8 +90,8 @@ def _record_line(name, data):
     return f"{name},sha256={digest},{len(data)}"
 
 
-def pack_wheel(library, out_dir):
-    tag = f"py3-none-{platform_tag()}"
+def pack_wheel(library, out_dir, plat_tag):
+    tag = f"py3-none-{plat_tag}"
     wheel_name = f"{DIST}-{VERSION}-{tag}.whl"
     dist_info = f"{DIST}-{VERSION}.dist-info"
     with open(os.path.join(HERE, "python", DIST, "__init__.py"), "rb") as fh:
@@ -92,13 +123,16 @@ def pack_wheel(library, out_dir):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--target", default="linux-x64", choices=[*TARGETS, "host"])
     ap.add_argument("--out", default=os.path.join(HERE, "..", "build", "wheels"))
     ap.add_argument("--build-dir", default=os.path.join(HERE, "..", "build", "native"))
-    ap.add_argument("--cxx", default=os.environ.get("CXX", "g++"))
+    ap.add_argument("--cxx", default=os.environ.get("CXX", "c++"), help="compiler for --target host ('zig' for zig)")
     ap.add_argument("--extra-flags", default="")
     args = ap.parse_args()
-    lib = compile_library(os.path.abspath(args.build_dir), args.cxx, args.extra_flags)
-    print(pack_wheel(lib, os.path.abspath(args.out)))
+    build_dir = os.path.join(os.path.abspath(args.build_dir), args.target)
+    lib = compile_library(args.target, build_dir, args.cxx, args.extra_flags)
+    tag = host_platform_tag() if args.target == "host" else TARGETS[args.target][1]
+    print(pack_wheel(lib, os.path.abspath(args.out), tag))
 
 
 if __name__ == "__main__":

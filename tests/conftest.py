@@ -1,14 +1,52 @@
 """Shared test helpers. Tests import the installed package `displacement_interpolation`."""
+import glob
+import importlib.util
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
+from hypothesis import settings
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# Demo and test material (sky baking, the paper's figure inputs) lives with the examples,
+# outside the shipped add-on.
+sys.path.insert(0, os.path.join(ROOT, "example_scenes"))
 
 
-def bpy_available():
-    try:
-        import bpy  # noqa: F401
-    except Exception:
-        return False
-    return True
+def _truthy(name):
+    return os.environ.get(name, "").strip().lower() in ("1", "true", "yes", "on")
+
+
+def pytest_sessionstart(session):
+    """In CI (CI=true) a bpy that cannot be imported is an error, not a reason to skip the
+    Blender tests (checked in a child process, so this one stays untouched)."""
+    if _truthy("CI"):
+        proc = subprocess.run([sys.executable, "-c", "import bpy"], capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise pytest.UsageError(f"CI=true but bpy cannot be imported: {proc.stderr.strip()[-2000:]}")
+
+
+# Hypothesis: derandomized (the same examples on every run and machine) unless the long
+# fuzz is asked for (make fuzz sets DI_FUZZ_EXAMPLES).
+settings.register_profile("fixed", derandomize=True, database=None, deadline=None)
+settings.register_profile("long", deadline=None)
+settings.load_profile("long" if os.environ.get("DI_FUZZ_EXAMPLES") else "fixed")
+FUZZ_EXAMPLES = int(os.environ.get("DI_FUZZ_EXAMPLES", "400"))
+
+
+def bundled_world_maps():
+    """Folder of the CC0 HDRIs that ship inside the bpy wheel, found without importing bpy
+    (pure-numpy tests read them with OpenEXR)."""
+    spec = importlib.util.find_spec("bpy")
+    if spec is None or not spec.submodule_search_locations:
+        if _truthy("CI"):
+            raise RuntimeError("bpy is not installed, so its bundled maps are missing")
+        pytest.skip("bpy (and the maps its wheel ships) is not installed")
+    found = glob.glob(os.path.join(spec.submodule_search_locations[0], "*", "datafiles", "studiolights", "world"))
+    assert found, f"no studiolights/world folder under {spec.submodule_search_locations[0]}"
+    return found[0]
 
 
 def check_certificate(res, C, a, b, rtol=1e-9):
@@ -25,16 +63,16 @@ def check_certificate(res, C, a, b, rtol=1e-9):
     col = np.bincount(res.target, weights=res.mass, minlength=m)
     assert np.abs(row - a).max() <= 1e-12 * total
     assert np.abs(col - b).max() <= 1e-12 * total
-    # Rounding allowance: relative to the magnitudes in each constraint, plus a floor of
-    # 1e-13 of the largest cost (the duals of |x-y|^2 are sums of terms of that size).
-    scale = np.abs(C) + np.abs(res.u)[:, None] + np.abs(res.v)[None, :] + 1e-4 * np.abs(C).max()
+    # Rounding allowance: relative to the magnitudes in each constraint (no absolute floor,
+    # so a violation on tiny costs next to huge ones is not excused).
+    scale = np.abs(C) + np.abs(res.u)[:, None] + np.abs(res.v)[None, :]
     slack = C - res.u[:, None] - res.v[None, :]
     assert (slack >= -rtol * scale).all(), f"dual infeasible by {slack.min()}"
     on_plan = slack[res.source, res.target]
     assert (np.abs(on_plan) <= rtol * scale[res.source, res.target]).all(), "complementary slackness fails"
-    primal = float(np.sum(res.mass * C[res.source, res.target]))
+    primal = float(np.sum(res.mass * C[res.source, res.target]))  # the cost recomputed from the plan
     dual = float(a @ res.u + b @ res.v)
-    assert abs(primal - res.cost) <= 1e-12 * max(abs(primal), 1e-300) + 1e-300
+    assert abs(primal - res.cost) <= 1e-12 * abs(primal) + 1e-300
     gap_scale = float(np.sum(res.mass * scale[res.source, res.target])) + 1e-300
     assert abs(primal - dual) <= rtol * gap_scale, f"duality gap {primal - dual}"
 
@@ -55,3 +93,30 @@ def fresh_addon():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def fill_list(target, entries):
+    """Set a Displacement panel list ("MAPS" or "IMAGES") to (path, frame) entries through
+    the list operators, as clicks (or a script) would."""
+    import bpy
+
+    from displacement_interpolation.addon import props
+
+    st = bpy.context.scene.di_settings
+    getattr(st, props.LISTS[target][0]).clear()
+    for path, frame in entries:
+        assert bpy.ops.di.list_add(target=target, filepath=str(path), frame=frame) == {"FINISHED"}
+
+
+def blender_pixels(path):
+    """RGB pixels of a file through Blender's own loader, top row first (as the operators
+    read them); the image is not kept."""
+    import bpy
+
+    img = bpy.data.images.load(str(path))
+    w, h = img.size
+    px = np.empty(w * h * img.channels, np.float32)
+    img.pixels.foreach_get(px)
+    channels = img.channels
+    bpy.data.images.remove(img)
+    return px.reshape(h, w, channels)[::-1, :, :3].copy()

@@ -7,7 +7,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from displacement_interpolation.addon import scene_data, sun_lamps  # noqa: E402
+from conftest import blender_pixels, fill_list  # noqa: E402
+from displacement_interpolation.addon import scene_data  # noqa: E402
 from displacement_interpolation.core import envmap as em  # noqa: E402
 
 WORLD = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
@@ -25,16 +26,16 @@ pytestmark = pytest.mark.usefixtures("fresh_addon")
 
 
 def animate(count, **kw):
-    items = [{"name": str(k), "filepath": p, "frame": f} for k, (p, f) in enumerate(zip(MAPS, (1, 21)))]
-    return bpy.ops.di.animate_envmaps(maps=items, count=count, **kw)
+    fill_list("MAPS", zip(MAPS, (1, 21)))
+    return bpy.ops.di.animate_envmaps(count=count, **kw)
 
 
 def test_hybrid_splits_energy_exactly_between_lamps_and_residual_world():
     scene = bpy.context.scene
     assert animate(16, hybrid=True, hybrid_solid_angle=0.02) == {"FINISHED"}
-    coll = scene_data.find_owned_collection(scene, sun_lamps.ROLE_LAMPS)
+    coll = scene_data.find_owned_collection(scene, scene_data.ROLE_LAMPS)
     lamps = [o for o in coll.objects if o.type == "LIGHT"]
-    maps = [sun_lamps.read_map(p)[1] for p in MAPS]
+    maps = [blender_pixels(p) for p in MAPS]
     splits = [em.split_concentrated(m, 0.02) for m in maps]
     conc = [em.map_energy(c) @ em.LUMA for c, _, _ in splits]
     resid = [em.map_energy(r) @ em.LUMA for _, r, _ in splits]
@@ -48,7 +49,7 @@ def test_hybrid_splits_energy_exactly_between_lamps_and_residual_world():
         total = sum(ob.data.energy for ob in lamps)
         assert total == pytest.approx((1 - t) * conc[0] + t * conc[1], rel=1e-6)
     # The world's lighting branch holds the residual maps, packed into the .blend.
-    residuals = [img for img in bpy.data.images if scene_data.owned(img, sun_lamps.ROLE_RESIDUAL)]
+    residuals = [img for img in bpy.data.images if scene_data.owned(img, scene_data.ROLE_RESIDUAL)]
     assert len(residuals) == 2 and all(img.packed_file is not None for img in residuals)
     for img, (_, r, _) in zip(sorted(residuals, key=lambda i: i.name), splits):
         px = np.empty(img.size[0] * img.size[1] * 4, np.float32)
@@ -57,7 +58,7 @@ def test_hybrid_splits_energy_exactly_between_lamps_and_residual_world():
         assert em.map_energy(got) @ em.LUMA == pytest.approx(em.map_energy(r) @ em.LUMA, rel=1e-5)
     # A re-run replaces the residual images instead of piling them up.
     assert animate(16, hybrid=True) == {"FINISHED"}
-    assert len([i for i in bpy.data.images if scene_data.owned(i, sun_lamps.ROLE_RESIDUAL)]) == 2
+    assert len([i for i in bpy.data.images if scene_data.owned(i, scene_data.ROLE_RESIDUAL)]) == 2
 
 
 def _scene_for_render():
@@ -105,7 +106,7 @@ def test_lamps_render_like_the_map(tmp_path):
     tex.image = bpy.data.images.load(MAPS[0], check_existing=True)
     bg = nt.nodes["Background"]
     nt.links.new(tex.outputs["Color"], bg.inputs["Color"])
-    lamp_coll = scene_data.find_owned_collection(scene, sun_lamps.ROLE_LAMPS)
+    lamp_coll = scene_data.find_owned_collection(scene, scene_data.ROLE_LAMPS)
     if lamp_coll is not None:
         lamp_coll.hide_render = True
     scene.world = ref_world

@@ -5,6 +5,14 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import displacement_interpolation as di  # noqa: E402
+from conftest import fill_list  # noqa: E402
+from displacement_interpolation.addon import scene_data  # noqa: E402
+
+
+def warp(entries, **kw):
+    """The stipple list set to (path, frame) entries, then the panel's warp button."""
+    fill_list("IMAGES", entries)
+    return bpy.ops.di.animate_stipple_warp(**kw)
 
 
 @pytest.fixture(scope="module")
@@ -32,8 +40,7 @@ def images(tmp_path_factory):
 
 def test_warp_moves_every_stipple_on_its_straight_line(images):
     scene = bpy.context.scene
-    res = bpy.ops.di.animate_stipple_warp(image_a=images["a"], image_b=images["b"], count=600, iterations=8,
-                                          frame_start=1, frame_end=31)
+    res = warp([(images["a"], 1), (images["b"], 31)], count=600, iterations=8)
     assert res == {"FINISHED"}
     ob = bpy.data.objects["DI Stipple Warp"]
     key = ob.data.shape_keys
@@ -84,35 +91,55 @@ def test_rendered_frame_shows_dots(images, tmp_path):
 
 
 def test_bad_stipple_operator_inputs(images):
-    with pytest.raises(RuntimeError, match="differ in aspect"):
-        bpy.ops.di.animate_stipple_warp(image_a=images["a"], image_b=images["wide"], count=10)
-    with pytest.raises(RuntimeError, match="empty or reversed"):
-        bpy.ops.di.animate_stipple_warp(image_a=images["a"], image_b=images["b"], count=10, frame_start=5, frame_end=5)
+    images_before = {i.name for i in bpy.data.images}
+    with pytest.raises(RuntimeError, match="differ in aspect: a.png is 96x96, wide.png is 192x96"):
+        warp([(images["a"], 1), (images["wide"], 20)], count=10)
+    with pytest.raises(RuntimeError, match="share frame 5"):
+        warp([(images["a"], 5), (images["b"], 5)], count=10)
     with pytest.raises(RuntimeError, match="not found"):
         bpy.ops.di.image_to_stipples(filepath="/nonexistent.png", count=10)
+    fill_list("IMAGES", [(images["a"], 1)])
+    assert not bpy.ops.di.animate_stipple_warp.poll()
+    with pytest.raises(RuntimeError, match="at least two images"):
+        bpy.ops.di.animate_stipple_warp(count=10)
+    assert {i.name for i in bpy.data.images} == images_before  # nothing loaded is left behind
 
 
-def test_preferences_supply_defaults_and_bound_the_solver(images, monkeypatch):
-    from displacement_interpolation.addon import prefs
-    monkeypatch.setattr(prefs._Defaults, "stipple_count", 123)
-    assert bpy.ops.di.image_to_stipples(filepath=images["a"], iterations=2) == {"FINISHED"}
+def test_panel_settings_and_preferences(images):
+    """A count the caller does not give comes from the panel's settings; the real add-on
+    preferences (the add-on enabled by name) bound the solver time."""
+    import addon_utils
+    st = bpy.context.scene.di_settings
+    st.stipple_count, st.stipple_iterations = 123, 2
+    assert bpy.ops.di.image_to_stipples(filepath=images["a"]) == {"FINISHED"}
     assert len(bpy.data.objects["DI Stipples"].data.vertices) == 123
-    # An explicit count wins over the preference.
-    assert bpy.ops.di.image_to_stipples(filepath=images["a"], count=50, iterations=2) == {"FINISHED"}
+    assert bpy.ops.di.image_to_stipples(filepath=images["a"], count=50) == {"FINISHED"}  # an explicit count wins
     assert len(bpy.data.objects["DI Stipples"].data.vertices) == 50
-    # A solver time limit that cannot be met stops the warp with an error and builds nothing.
-    monkeypatch.setattr(prefs._Defaults, "solver_time_limit", 1e-9)
-    before = {ob.name for ob in bpy.data.objects}
-    warp = bpy.data.objects.get("DI Stipple Warp")
-    verts_before = len(warp.data.vertices) if warp else None
-    with pytest.raises(RuntimeError, match="time limit"):
-        bpy.ops.di.animate_stipple_warp(image_a=images["a"], image_b=images["b"], count=3000, iterations=1,
-                                        frame_start=1, frame_end=11)
-    assert {ob.name for ob in bpy.data.objects} == before
-    warp = bpy.data.objects.get("DI Stipple Warp")
-    assert (len(warp.data.vertices) if warp else None) == verts_before
+    di.unregister()
+    addon_utils.enable("displacement_interpolation", default_set=True)
+    try:
+        prefs = bpy.context.preferences.addons["displacement_interpolation"].preferences
+        prefs.solver_time_limit = 1e-9
+        before = {ob.name for ob in bpy.data.objects}
+        with pytest.raises(RuntimeError, match="time limit"):
+            warp([(images["a"], 1), (images["b"], 11)], count=3000, iterations=1)
+        assert {ob.name for ob in bpy.data.objects} == before
+        prefs.solver_time_limit = 0.0
+    finally:
+        addon_utils.disable("displacement_interpolation", default_set=True)
+        di.register()
     # Operators offer presets in the redo panel.
     assert "PRESET" in bpy.types.DI_OT_animate_stipple_warp.bl_options
+
+
+def test_stipples_and_warp_keep_each_others_results(images):
+    assert bpy.ops.di.image_to_stipples(filepath=images["a"], count=80, iterations=2) == {"FINISHED"}
+    assert warp([(images["a"], 1), (images["b"], 11)], count=90, iterations=2) == {"FINISHED"}
+    assert bpy.ops.di.image_to_stipples(filepath=images["b"], count=70, iterations=2) == {"FINISHED"}
+    assert len(bpy.data.objects["DI Stipple Warp"].data.vertices) == 90
+    assert len(bpy.data.objects["DI Stipples"].data.vertices) == 70
+    for role in (scene_data.ROLE_STIPPLES, scene_data.ROLE_WARP):
+        assert scene_data.find_owned_collection(bpy.context.scene, role) is not None
 
 
 def _gradient_png(path):
@@ -138,16 +165,15 @@ def test_dot_sizes_follow_darkness_and_blend_in_a_warp(images, tmp_path):
     ob.data.vertices.foreach_get("co", co)
     x = co.reshape(-1, 3)[:, 0]
     assert np.corrcoef(x, r)[0, 1] < -0.9, "dots are larger where the image is darker"
-    assert bpy.ops.di.animate_stipple_warp(image_a=grad, image_b=images["a"], count=300, iterations=4,
-                                           frame_start=1, frame_end=21, size_variation=1.0) == {"FINISHED"}
-    warp = bpy.data.objects["DI Stipple Warp"]
+    assert warp([(grad, 1), (images["a"], 21)], count=300, iterations=4, size_variation=1.0) == {"FINISHED"}
+    warp_ob = bpy.data.objects["DI Stipple Warp"]
     ra, rb = np.empty(300, np.float32), np.empty(300, np.float32)
-    warp.data.attributes["radius"].data.foreach_get("value", ra)
-    warp.data.attributes["radius_b"].data.foreach_get("value", rb)
+    warp_ob.data.attributes["radius"].data.foreach_get("value", ra)
+    warp_ob.data.attributes["radius_b"].data.foreach_get("value", rb)
     assert np.abs(ra - rb).max() > 1e-3  # the disc's dots are all equal, the gradient's are not
     for frame in (1, 6, 21):
         bpy.context.scene.frame_set(frame)
-        me = warp.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+        me = warp_ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
         now = np.empty(len(me.vertices), np.float32)
         me.attributes["radius_now"].data.foreach_get("value", now)
         t = (frame - 1) / 20
@@ -175,9 +201,8 @@ def test_line_stipples_lie_along_the_structure(images, tmp_path):
 def test_sequence_of_three_images_chains_optimal_straight_segments(images, tmp_path):
     from displacement_interpolation.core import transport
     grad = _gradient_png(str(tmp_path / "gradient.png"))
-    seq = [{"name": str(k), "filepath": p, "frame": f}
-           for k, (p, f) in enumerate([(images["a"], 1), (images["b"], 11), (grad, 31)])]
-    assert bpy.ops.di.animate_stipple_warp(images=seq, count=400, iterations=4) == {"FINISHED"}
+    seq = [(images["a"], 1), (images["b"], 11), (grad, 31)]
+    assert warp(seq, count=400, iterations=4) == {"FINISHED"}
     ob = bpy.data.objects["DI Stipple Warp"]
     blocks = ob.data.shape_keys.key_blocks
     assert len(blocks) == 3 and not ob.data.shape_keys.use_relative
@@ -196,7 +221,7 @@ def test_sequence_of_three_images_chains_optimal_straight_segments(images, tmp_p
         want = (1 - t) * pos[k] + t * pos[k + 1]
         assert np.abs(co.reshape(-1, 3)[:400] - want).max() < 1e-5, f"frame {frame}"
     with pytest.raises(RuntimeError, match="two images"):
-        bpy.ops.di.animate_stipple_warp(images=seq, count=50, iterations=1, size_variation=0.5)
+        warp(seq, count=50, iterations=1, size_variation=0.5)
 
 
 def test_line_stipples_turn_to_their_partners_angle_the_short_way(images, tmp_path):
@@ -210,8 +235,7 @@ def test_line_stipples_turn_to_their_partners_angle_the_short_way(images, tmp_pa
     img.filepath_raw, img.file_format = str(tmp_path / "vgrad.png"), "PNG"
     img.save()
     bpy.data.images.remove(img)
-    assert bpy.ops.di.animate_stipple_warp(image_a=grad, image_b=str(tmp_path / "vgrad.png"), count=200,
-                                           iterations=3, frame_start=1, frame_end=21, shape="LINES") == {"FINISHED"}
+    assert warp([(grad, 1), (str(tmp_path / "vgrad.png"), 21)], count=200, iterations=3, shape="LINES") == {"FINISHED"}
     ob = bpy.data.objects["DI Stipple Warp"]
     a, b = np.empty(200, np.float32), np.empty(200, np.float32)
     ob.data.attributes["angle"].data.foreach_get("value", a)

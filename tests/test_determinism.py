@@ -20,7 +20,7 @@ def test_lights_and_their_paths_are_identical(rng):
     assert np.array_equal(l1.directions, l2.directions) and np.array_equal(l1.rgb_power, l2.rgb_power)
     other = em.extract_lights(img[:, ::-1].copy(), 40)
     p1, p2 = em.interpolate_lights(l1, other), em.interpolate_lights(l2, other)
-    assert np.array_equal(p1.directions, p2.directions) and np.array_equal(p1.strength, p2.strength)
+    assert np.array_equal(p1.directions, p2.directions) and np.array_equal(p1.rgb_power, p2.rgb_power)
 
 
 def test_stipples_are_identical_for_a_seed(rng):

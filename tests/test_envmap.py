@@ -4,11 +4,9 @@ import os
 import numpy as np
 import pytest
 
+from conftest import bundled_world_maps
 from displacement_interpolation.core import envmap as em
 from displacement_interpolation.core.manifold import Sphere
-
-bpy = pytest.importorskip("bpy")
-WORLD = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
 
 
 def sun_map(direction, h=128, strength=5000.0, sky=0.2, radius_deg=2.0):
@@ -49,7 +47,7 @@ def test_brightest_light_points_at_the_sun():
 @pytest.mark.parametrize("name", ["sunrise", "sunset", "city", "forest"])
 @pytest.mark.parametrize("mode", ["luminance", "per_channel"])
 def test_lights_carry_all_energy_and_irradiance(name, mode):
-    img = em.load(os.path.join(WORLD, name + ".exr"))
+    img = em.load(os.path.join(bundled_world_maps(), name + ".exr"))
     assert img.shape == (512, 1024, 3)
     lights = em.extract_lights(img, 300 if mode == "luminance" else 100, mode)
     total = em.map_energy(img)
@@ -104,20 +102,97 @@ def test_lamp_rotation_keys_give_exact_great_circles(rng):
             assert np.abs(got - Sphere().geodesic(d[k], d[k + 1], s)).max() < 1e-12
 
 
-def test_hdr_reader_roundtrip(tmp_path):
-    """A Radiance file written here (flat RGBE) reads back to within RGBE precision."""
-    rng = np.random.default_rng(3)
-    img = rng.random((8, 16, 3)) * 100
+def rgbe_encode(img):
+    """Float RGB -> RGBE bytes per pixel (Radiance's encoding: shared exponent)."""
     m = img.max(axis=-1)
-    e = np.ceil(np.log2(np.maximum(m, 1e-30))).astype(int)
+    e = np.where(m > 1e-32, np.floor(np.log2(np.maximum(m, 1e-32))) + 1, -128).astype(int)
     mant = np.clip(np.floor(img / np.ldexp(1.0, e - 8)[..., None]), 0, 255)
-    rgbe = np.concatenate([mant, (e + 128)[..., None]], axis=-1).astype(np.uint8)
-    path = tmp_path / "t.hdr"
-    path.write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 8 +X 16\n" + rgbe.tobytes())
-    back = em.load(path)
-    assert back.shape == (8, 16, 3)
-    step = np.ldexp(1.0, e - 8)[..., None]  # one mantissa unit of each pixel
+    out = np.concatenate([mant, (e + 128)[..., None]], axis=-1).astype(np.uint8)
+    out[m <= 1e-32] = 0
+    return out
+
+
+def rle_scanline(line):
+    """New-style RLE of one scanline (W, 4): per channel, runs of equal bytes (> 3) and
+    literal stretches, as Radiance writers do."""
+    w = line.shape[0]
+    out = bytearray([2, 2, w >> 8, w & 255])
+    for c in range(4):
+        ch, x = line[:, c], 0
+        while x < w:
+            run = 1
+            while x + run < w and run < 127 and ch[x + run] == ch[x]:
+                run += 1
+            if run > 3:
+                out += bytes([128 + run, ch[x]])
+                x += run
+                continue
+            lit = 1
+            while x + lit < w and lit < 128 and not (x + lit + 3 < w and ch[x + lit] == ch[x + lit + 1] == ch[x + lit + 2] == ch[x + lit + 3]):
+                lit += 1
+            out += bytes([lit]) + bytes(ch[x:x + lit])
+            x += lit
+    return bytes(out)
+
+
+def hdr_file(path, img, axes="-Y {h} +X {w}", rle=True, header=b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n"):
+    """Write img (top row first) in the orientation `axes` (scanline order per Radiance)."""
+    h, w = img.shape[:2]
+    rgbe = rgbe_encode(img)
+    first, fast = axes.split()[0], axes.split()[2]
+    if first[1] == "X":
+        rgbe = rgbe.transpose(1, 0, 2)  # scanlines are columns
+        x_sign, y_sign = first[0], fast[0]
+    else:
+        x_sign, y_sign = fast[0], first[0]
+    if y_sign == "+":
+        rgbe = rgbe[::-1] if first[1] == "Y" else rgbe[:, ::-1]
+    if x_sign == "-":
+        rgbe = rgbe[:, ::-1] if first[1] == "Y" else rgbe[::-1]
+    body = b"".join(rle_scanline(line) if rle else line.tobytes() for line in rgbe)
+    path.write_bytes(header + b"\n" + axes.format(h=h, w=w).encode() + b"\n" + body)
+    return path
+
+
+@pytest.mark.parametrize("axes", ["-Y {h} +X {w}", "+Y {h} +X {w}", "-Y {h} -X {w}", "+Y {h} -X {w}",
+                                  "+X {w} -Y {h}", "-X {w} +Y {h}"])
+@pytest.mark.parametrize("rle", [True, False])
+def test_hdr_reader_orientations_and_encodings(tmp_path, axes, rle):
+    """Every orientation header, flat and run-length encoded: the same top-row-first image
+    back, to within one RGBE mantissa step (numpy 2 included: no uint8 overflow)."""
+    rng = np.random.default_rng(3)
+    img = rng.random((12, 40, 3)) * 100
+    img[:, 10:30] = [5.0, 2.0, 1.0]        # flat stretches: real runs in the RLE
+    img[2, 3] = 40000.0                     # a sun
+    back = em.load(hdr_file(tmp_path / "t.hdr", img, axes, rle))
+    assert back.shape == img.shape
+    step = np.ldexp(1.0, (np.floor(np.log2(img.max(axis=-1))) + 1 - 8).astype(int))[..., None]
     assert (np.abs(back - img) <= step).all()
+
+
+def test_hdr_reader_errors_name_the_problem(tmp_path):
+    img = np.ones((8, 16, 3))
+    good = hdr_file(tmp_path / "good.hdr", img).read_bytes()
+    bad_magic = tmp_path / "magic.hdr"
+    bad_magic.write_bytes(b"P6\n" + good[10:])
+    with pytest.raises(em.EnvmapError, match="magic.hdr: not a Radiance .hdr file"):
+        em.load(bad_magic)
+    cut = tmp_path / "cut.hdr"
+    cut.write_bytes(good[: len(good) - 20])
+    with pytest.raises(em.EnvmapError, match="cut.hdr: truncated pixel data"):
+        em.load(cut)
+    no_header_end = tmp_path / "noend.hdr"
+    no_header_end.write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n")
+    with pytest.raises(em.EnvmapError, match="noend.hdr: truncated header"):
+        em.load(no_header_end)
+    xyze = tmp_path / "xyze.hdr"
+    hdr_file(xyze, img, header=b"#?RADIANCE\nFORMAT=32-bit_rle_xyze\n")
+    with pytest.raises(em.EnvmapError, match="xyze.hdr: XYZE .hdr files are not supported"):
+        em.load(xyze)
+    weird = tmp_path / "res.hdr"
+    weird.write_bytes(good.replace(b"-Y 8 +X 16", b"-Y 8 +Y 16"))
+    with pytest.raises(em.EnvmapError, match="res.hdr: unsupported resolution line"):
+        em.load(weird)
 
 
 def test_bad_maps_name_the_problem(tmp_path):

@@ -7,7 +7,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from displacement_interpolation.addon import sky_bake  # noqa: E402
+import sky_bake  # noqa: E402  (example_scenes/, on the path from conftest)
 from displacement_interpolation.core import envmap as em  # noqa: E402
 from displacement_interpolation.core.manifold import Sphere  # noqa: E402
 

@@ -127,16 +127,29 @@ def test_escape_cancels_the_native_solve_promptly_and_writes_nothing(windowed):
 
 
 def test_errors_in_the_worker_are_reported_not_raised(windowed):
+    """The library's own errors (bad input) are reported; any other exception is a bug and
+    reaches Blender as a traceback. Either way finish() never runs."""
     class Broken(WarpJob):
+        error = stipple.StippleError("pair needs equal counts: 3 and 4 stipples")
+
         def prepare(self, context):
             def work(progress, cancel):
-                raise ValueError("pair needs equal counts: 3 and 4 stipples")
+                raise self.error
             return work
 
     op, context = Broken(), fake_context()
     assert op.invoke(context, None) == {"RUNNING_MODAL"}
     assert run_modal(op, context, []) == {"CANCELLED"}
     assert op.reports[-1] == ({"ERROR"}, "pair needs equal counts: 3 and 4 stipples") and not op.finished
+
+    class Bug(Broken):
+        error = KeyError("a bug in the add-on")
+
+    op, context = Bug(), fake_context()
+    assert op.invoke(context, None) == {"RUNNING_MODAL"}
+    with pytest.raises(KeyError, match="a bug in the add-on"):
+        run_modal(op, context, [])
+    assert not op.finished and jobs.RUNNING == {}
 
 
 def test_panels_show_a_progress_bar_while_a_job_runs(windowed):

@@ -195,7 +195,8 @@ def test_refuses_problems_larger_than_available_memory(monkeypatch, rng):
     x = rng.random((3000, 2))
     need = tr.memory_estimate(3000, 3000, 2)
     monkeypatch.setattr(tr, "available_memory", lambda: need // 2)
-    with pytest.raises(tr.TransportInputError, match=r"3000 x 3000 points needs about .* GiB .* only .* GiB is available"):
+    with pytest.raises(tr.ResourceError, match=r"3000 x 3000 points needs about .* GiB .* only .* GiB is available") as info:
         tr.solve(np.ones(3000), np.ones(3000), x, x)
+    assert not isinstance(info.value, ValueError)  # a resource problem, not bad input
     monkeypatch.setattr(tr, "available_memory", lambda: need)
     assert tr.solve(np.ones(3000), np.ones(3000), x, x).cost == pytest.approx(0.0, abs=1e-12)

@@ -3,8 +3,8 @@ import numpy as np
 import ot
 from hypothesis import given, settings, strategies as st
 
+from conftest import FUZZ_EXAMPLES, check_certificate
 from displacement_interpolation.core import transport as tr
-from conftest import check_certificate
 
 
 @st.composite
@@ -24,7 +24,7 @@ def problems(draw):
     return a, b, C
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=FUZZ_EXAMPLES)
 @given(problems())
 def test_fuzz_against_pot(problem):
     a, b, C = problem

@@ -51,7 +51,7 @@ struct di_result {
   int32_t error_size;
 };
 
-DI_API int32_t di_abi_version() { return 2; }
+DI_API int32_t di_abi_version() { return 3; }
 
 DI_API void* di_control_new() { return new (std::nothrow) di::Control(); }
 DI_API void di_control_free(void* c) { delete static_cast<di::Control*>(c); }
@@ -95,8 +95,8 @@ int32_t run(Make make, const di_request* rq, di_result* out, di::Control* ctl) {
 
 }  // namespace
 
-// Returns a di::Status (0 optimal, 1 iteration limit, 2 time limit, 3 cancelled) or -1
-// with a message in out->error.
+// Returns a di::Status (0 optimal, 1 iteration limit, 2 time limit, 3 cancelled), or an
+// error with a message in out->error: -1 bad input, -2 out of memory, -3 internal error.
 DI_API int32_t di_solve(const di_request* rq, di_result* out, void* control) {
   try {
     auto* ctl = static_cast<di::Control*>(control);
@@ -155,12 +155,16 @@ DI_API int32_t di_solve(const di_request* rq, di_result* out, void* control) {
       default:
         throw di::InputError("unknown metric code");
     }
+  } catch (const di::InputError& e) {
+    set_error(out, e.what());
+    return -1;
   } catch (const std::bad_alloc&) {
     set_error(out, "out of memory in the native solver");
+    return -2;
   } catch (const std::exception& e) {
     set_error(out, e.what());
   } catch (...) {
     set_error(out, "unknown native error");
   }
-  return -1;
+  return -3;
 }

@@ -1,0 +1,23 @@
+"""Environment maps -> directional lights -> displacement-interpolated sun motion.
+
+    img = envmap.load("sunrise.exr")                 # float32 (H, W, 3), top row first
+    lights = envmap.extract_lights(img, 64)         # all of the map's energy in 64 lights
+    paths = envmap.interpolate_sequence([lights_a, lights_b])
+    paths.at(0.5).directions, paths.at(0.5).rgb_power
+
+Modules: ``reading`` (EXR and Radiance files), ``geometry`` (pixel directions, solid
+angles, validation), ``lights`` (median cut, the concentrated part, irradiance metrics),
+``paths`` (transport between light sets, sequences), ``rig`` (lamp rotations for Blender).
+"""
+from ..errors import EnvmapError
+from .geometry import LUMA, direction_to_uv, map_energy, pixel_directions, pixel_solid_angles, validate
+from .lights import (Lights, dominant_direction, extract_lights, fibonacci_sphere, irradiance, irradiance_error,
+                     map_irradiance, split_concentrated)
+from .paths import LightPaths, interpolate_lights, interpolate_sequence, strength_and_color
+from .reading import load
+from .rig import quat_between_z, sun_direction_from_keys, sun_rotation_keys
+
+__all__ = ["EnvmapError", "LUMA", "Lights", "LightPaths", "direction_to_uv", "dominant_direction", "extract_lights",
+           "fibonacci_sphere", "interpolate_lights", "interpolate_sequence", "irradiance", "irradiance_error", "load",
+           "map_energy", "map_irradiance", "pixel_directions", "pixel_solid_angles", "quat_between_z",
+           "split_concentrated", "strength_and_color", "sun_direction_from_keys", "sun_rotation_keys", "validate"]
