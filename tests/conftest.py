@@ -120,3 +120,35 @@ def blender_pixels(path):
     channels = img.channels
     bpy.data.images.remove(img)
     return px.reshape(h, w, channels)[::-1, :, :3].copy()
+
+
+PLATFORMS = ("linux-x64", "windows-x64", "macos-arm64", "macos-x64")
+
+
+@pytest.fixture(scope="session")
+def zips(tmp_path_factory):
+    """The extension zips as `make extension` builds them, one per platform."""
+    out = tmp_path_factory.mktemp("dist")
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "build_extension.py"), "--out", str(out)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    found = {p: glob.glob(str(out / f"displacement_interpolation-*-{p.replace('-', '_')}.zip")) for p in PLATFORMS}
+    assert all(len(v) == 1 for v in found.values()), found
+    return {p: v[0] for p, v in found.items()}
+
+
+def shipped_library(zip_path, dest):
+    """The native library exactly as a zip ships it (inside its solver wheel)."""
+    import io
+    import zipfile
+
+    with zipfile.ZipFile(zip_path) as zf:
+        wheel = [n for n in zf.namelist() if n.startswith("wheels/displacement_interpolation_native-")]
+        assert len(wheel) == 1, wheel
+        with zipfile.ZipFile(io.BytesIO(zf.read(wheel[0]))) as whl:
+            lib = [n for n in whl.namelist() if n.endswith((".so", ".dll", ".dylib"))]
+            assert len(lib) == 1, lib
+            path = os.path.join(dest, os.path.basename(lib[0]))
+            with open(path, "wb") as fh:
+                fh.write(whl.read(lib[0]))
+    return path

@@ -3,7 +3,6 @@ has only bpy (and what bpy itself needs): no scipy, no OpenEXR, no POT, not this
 Everything core imports must then come from the zip. Inside: every operator runs, core reads
 EXR and .hdr maps, the README's script lines run as written, a frame renders, and nothing is
 printed as an exception at interpreter exit."""
-import glob
 import importlib.metadata as md
 import json
 import os
@@ -19,7 +18,7 @@ import pytest
 pytest.importorskip("bpy")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PLATFORMS = ("linux-x64", "windows-x64", "macos-arm64", "macos-x64")
+from conftest import PLATFORMS  # noqa: E402
 
 
 def readme_block(name):
@@ -28,17 +27,6 @@ def readme_block(name):
     m = re.search(rf"<!-- example: {name} -->\s*```python\n(.*?)```", text, re.S)
     assert m, f"README.md has no example block '{name}'"
     return m.group(1)
-
-
-@pytest.fixture(scope="module")
-def zips(tmp_path_factory):
-    out = tmp_path_factory.mktemp("dist")
-    proc = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "build_extension.py"), "--out", str(out)],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    found = {p: glob.glob(str(out / f"displacement_interpolation-*-{p.replace('-', '_')}.zip")) for p in PLATFORMS}
-    assert all(len(v) == 1 for v in found.values()), found
-    return {p: v[0] for p, v in found.items()}
 
 
 def manifest(zip_path):

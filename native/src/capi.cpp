@@ -1,5 +1,5 @@
-// Plain C interface over the solver, loaded from Python with ctypes (which releases the
-// GIL during the call). No Python or numpy headers: one binary serves every Python.
+// The C interface (capi.h) over the solver. No Python or numpy headers: one binary serves
+// every Python, and any other caller.
 #include <cstring>
 #include <exception>
 #include <new>
@@ -7,59 +7,17 @@
 #include "costs.hpp"
 #include "network_simplex.hpp"
 
-#if defined(_WIN32)
-#define DI_API extern "C" __declspec(dllexport)
-#else
-#define DI_API extern "C" __attribute__((visibility("default")))
-#endif
+#include "capi.h"
 
-namespace {
+int32_t di_abi_version() { return 3; }
 
-enum Metric : int32_t { DENSE = 0, EUCLIDEAN = 1, SPHERE = 2, TORUS = 3 };
-
-}  // namespace
-
-// Field order and types must match core/_native.py.
-struct di_request {
-  int32_t n, m;
-  const double* a;
-  const double* b;
-  int32_t metric, dim;
-  const double* x;
-  const double* y;
-  const double* cost;
-  const double* periods;
-  double p;
-  int64_t max_iterations;
-  double max_seconds;
-  int32_t threads, shortlist;
-  double tolerance;
-  const double* guide;  // m target heights choosing the first candidates, or null
-};
-
-struct di_result {
-  int32_t* source;  // capacity n + m - 1 (at least 1)
-  int32_t* target;
-  double* mass;
-  double* u;  // n
-  double* v;  // m
-  int64_t nnz;
-  double cost;
-  int64_t iterations;
-  int64_t rounds;
-  char* error;  // message buffer
-  int32_t error_size;
-};
-
-DI_API int32_t di_abi_version() { return 3; }
-
-DI_API void* di_control_new() { return new (std::nothrow) di::Control(); }
-DI_API void di_control_free(void* c) { delete static_cast<di::Control*>(c); }
-DI_API void di_control_cancel(void* c) { static_cast<di::Control*>(c)->cancel.store(1); }
-DI_API int64_t di_control_iterations(void* c) { return static_cast<di::Control*>(c)->iterations.load(); }
-DI_API int64_t di_control_rounds(void* c) { return static_cast<di::Control*>(c)->rounds.load(); }
-DI_API int64_t di_control_violations(void* c) { return static_cast<di::Control*>(c)->violations.load(); }
-DI_API int32_t di_control_phase(void* c) { return static_cast<di::Control*>(c)->phase.load(); }
+void* di_control_new() { return new (std::nothrow) di::Control(); }
+void di_control_free(void* c) { delete static_cast<di::Control*>(c); }
+void di_control_cancel(void* c) { static_cast<di::Control*>(c)->cancel.store(1); }
+int64_t di_control_iterations(void* c) { return static_cast<di::Control*>(c)->iterations.load(); }
+int64_t di_control_rounds(void* c) { return static_cast<di::Control*>(c)->rounds.load(); }
+int64_t di_control_violations(void* c) { return static_cast<di::Control*>(c)->violations.load(); }
+int32_t di_control_phase(void* c) { return static_cast<di::Control*>(c)->phase.load(); }
 
 namespace {
 
@@ -95,9 +53,8 @@ int32_t run(Make make, const di_request* rq, di_result* out, di::Control* ctl) {
 
 }  // namespace
 
-// Returns a di::Status (0 optimal, 1 iteration limit, 2 time limit, 3 cancelled), or an
-// error with a message in out->error: -1 bad input, -2 out of memory, -3 internal error.
-DI_API int32_t di_solve(const di_request* rq, di_result* out, void* control) {
+// Returns a di_status: see capi.h.
+int32_t di_solve(const di_request* rq, di_result* out, void* control) {
   try {
     auto* ctl = static_cast<di::Control*>(control);
     if (rq->n < 1 || rq->m < 1) throw di::InputError("need at least one source and one target");
@@ -110,14 +67,14 @@ DI_API int32_t di_solve(const di_request* rq, di_result* out, void* control) {
       for (int32_t j = 0; j < rq->m; ++j)
         if (!std::isfinite(rq->guide[j])) throw di::InputError("guide heights must be finite");
     switch (rq->metric) {
-      case DENSE: {
+      case DI_DENSE: {
         if (!rq->cost) throw di::InputError("dense metric needs a cost matrix");
         auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
           return di::DenseCost(rq->cost, rq->m, si, tj);
         };
         return run<di::DenseCost>(make, rq, out, ctl);
       }
-      case EUCLIDEAN: {
+      case DI_EUCLIDEAN: {
         if (!rq->x || !rq->y || rq->dim < 1) throw di::InputError("euclidean metric needs points");
         if (rq->dim == 2) {
           auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
@@ -136,14 +93,14 @@ DI_API int32_t di_solve(const di_request* rq, di_result* out, void* control) {
         };
         return run<di::EuclideanCost<0>>(make, rq, out, ctl);
       }
-      case SPHERE: {
+      case DI_SPHERE: {
         if (!rq->x || !rq->y || rq->dim < 2) throw di::InputError("sphere metric needs unit vectors");
         auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
           return di::SphereCost(rq->x, rq->y, rq->dim, rq->p, si, tj);
         };
         return run<di::SphereCost>(make, rq, out, ctl);
       }
-      case TORUS: {
+      case DI_TORUS: {
         if (!rq->x || !rq->y || !rq->periods || rq->dim < 1) throw di::InputError("torus metric needs points and periods");
         for (int32_t d = 0; d < rq->dim; ++d)
           if (!(rq->periods[d] > 0) || !std::isfinite(rq->periods[d])) throw di::InputError("torus periods must be finite and > 0");

@@ -1,0 +1,91 @@
+/* The C interface of the native transport solver (libdi_transport / di_transport.dll).
+ *
+ * Plain C types only, so any language can call it; Python loads it with ctypes (which
+ * releases the GIL for the call), and core/_native.py mirrors these structs field by field.
+ * A solve is one call: fill a di_request, give a di_result with buffers of the documented
+ * capacities, and a control block that another thread may use to cancel or read progress.
+ */
+#ifndef DI_CAPI_H
+#define DI_CAPI_H
+
+#include <stdint.h>
+
+#if defined(_WIN32)
+#define DI_API __declspec(dllexport)
+#else
+#define DI_API __attribute__((visibility("default")))
+#endif
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Ground costs: a dense row-major n x m matrix, |x - y|^p in R^dim, the great-circle
+ * distance^p between unit vectors of R^dim, or the wrapped distance^p on a flat torus. */
+enum di_metric { DI_DENSE = 0, DI_EUCLIDEAN = 1, DI_SPHERE = 2, DI_TORUS = 3 };
+
+/* Return values of di_solve: a status (>= 0), or an error with a message in result.error. */
+enum di_status {
+  DI_OPTIMAL = 0,          /* solved; the result holds the plan, its cost and certified duals */
+  DI_ITERATION_LIMIT = 1,  /* stopped at max_iterations pivots (no plan returned) */
+  DI_TIME_LIMIT = 2,       /* stopped at max_seconds (no plan returned) */
+  DI_CANCELLED = 3,        /* di_control_cancel was called during the solve */
+  DI_INPUT_ERROR = -1,     /* bad arguments (the message says which) */
+  DI_OUT_OF_MEMORY = -2,   /* an allocation failed */
+  DI_INTERNAL_ERROR = -3   /* a bug in the solver */
+};
+
+struct di_request {
+  int32_t n, m;             /* sources, targets (>= 1 each) */
+  const double* a;          /* n source masses, finite, >= 0 */
+  const double* b;          /* m target masses, finite, >= 0, same total as a */
+  int32_t metric, dim;      /* enum di_metric; point dimension (unused for DI_DENSE) */
+  const double* x;          /* n * dim source points, row-major (null for DI_DENSE) */
+  const double* y;          /* m * dim target points */
+  const double* cost;       /* n * m costs for DI_DENSE, else null */
+  const double* periods;    /* dim torus periods for DI_TORUS, else null */
+  double p;                 /* cost exponent, >= 1 (1 for DI_DENSE) */
+  int64_t max_iterations;   /* 0: no limit */
+  double max_seconds;       /* 0: no limit */
+  int32_t threads;          /* pricing threads; 0: all hardware threads */
+  int32_t shortlist;        /* candidate targets per source; 0: automatic */
+  double tolerance;         /* relative pricing tolerance; 0: the default 1e-14 */
+  const double* guide;      /* m target heights choosing the first candidates, or null */
+};
+
+struct di_result {
+  int32_t* source;          /* capacity n + m - 1 (at least 1): plan entry k moves */
+  int32_t* target;          /*   mass[k] from source[k] to target[k] */
+  double* mass;
+  double* u;                /* n source duals */
+  double* v;                /* m target duals: u_i + v_j <= c_ij for all pairs, = on the plan */
+  int64_t nnz;              /* plan entries written */
+  double cost;              /* sum of mass * cost over the plan */
+  int64_t iterations;       /* simplex pivots */
+  int64_t rounds;           /* pricing passes over all n * m pairs */
+  char* error;              /* message buffer for errors */
+  int32_t error_size;
+};
+
+/* 3 for this layout of di_request/di_result; callers check it before anything else. */
+DI_API int32_t di_abi_version(void);
+
+/* A control block for one solve at a time: cancel flag and progress counters, safe to use
+ * from another thread while di_solve runs. Null when out of memory. */
+DI_API void* di_control_new(void);
+DI_API void di_control_free(void* control);
+DI_API void di_control_cancel(void* control);
+DI_API int64_t di_control_iterations(void* control);
+DI_API int64_t di_control_rounds(void* control);
+DI_API int64_t di_control_violations(void* control);
+DI_API int32_t di_control_phase(void* control); /* 0 setup, 1 shortlist, 2 pivoting, 3 pricing, 4 done */
+
+/* Solve the transportation problem exactly. The solve ends only when a pricing pass over
+ * all n * m pairs finds no violated dual constraint, so an optimal result is certified. */
+DI_API int32_t di_solve(const struct di_request* request, struct di_result* result, void* control);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* DI_CAPI_H */
