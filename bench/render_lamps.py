@@ -56,14 +56,16 @@ def main():
     for count in args.counts:
         bpy.ops.di.envmap_to_lights(filepath=path, count=count)
         time_render(f"{count} sun lamps")
-    from displacement_interpolation.addon import scene_data, sun_lamps
+    from displacement_interpolation.addon import scene_data
+    scene_data.find_owned_collection(scene, scene_data.ROLE_MAP_LIGHTS).hide_render = True
     sunset = path.replace("sunrise.exr", "sunset.exr")
-    maps = [{"name": "0", "filepath": path, "frame": 1}, {"name": "1", "filepath": sunset, "frame": 2}]
-    bpy.ops.di.animate_envmaps(maps=maps, count=16, hybrid=True)
+    bpy.ops.di.list_add(target="MAPS", filepath=path, frame=1)
+    bpy.ops.di.list_add(target="MAPS", filepath=sunset, frame=2)
+    bpy.ops.di.animate_envmaps(count=16, hybrid=True)
     scene.frame_set(1)
     time_render("hybrid: 16 lamps + residual world")
     # The map itself as the only light (what the lamps replace).
-    scene_data.find_owned_collection(scene, sun_lamps.ROLE_LAMPS).hide_render = True
+    scene_data.find_owned_collection(scene, scene_data.ROLE_LAMPS).hide_render = True
     world = bpy.data.worlds.new("Map only")
     world.use_nodes = True
     tex = world.node_tree.nodes.new("ShaderNodeTexEnvironment")

@@ -46,7 +46,7 @@ def main():
     a, b = rng.random((100000, 2)) * 1024, rng.random((100000, 2)) * 1024
     scene = bpy.context.scene
     timed(rows, "key a 100k-point warp (object + shape keys + keys)",
-          lambda: blender_stipples.build(scene, "Bench Warp", a, (1024, 1024), 1.0, b, (1, 101)))
+          lambda: blender_stipples.build(scene, "bench", "Bench Warp", a, (1024, 1024), 1.0, b, (1, 101)))
     ob = bpy.data.objects["Bench Warp"]
     scene.frame_set(1)
     ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
@@ -68,10 +68,10 @@ def main():
     world = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
     sunrise = envmap.load(os.path.join(world, "sunrise.exr"))
     timed(rows, f"{sunrise.shape[1]}x{sunrise.shape[0]} map -> 300 lights", lambda: envmap.extract_lights(sunrise, 300))
-    maps = [{"name": str(k), "filepath": os.path.join(world, n), "frame": f}
-            for k, (n, f) in enumerate([("sunrise.exr", 1), ("sunset.exr", 100)])]
+    for name, frame in (("sunrise.exr", 1), ("sunset.exr", 100)):
+        bpy.ops.di.list_add(target="MAPS", filepath=os.path.join(world, name), frame=frame)
     timed(rows, "two maps -> 300 keyed lamps (operator, incl. loading)",
-          lambda: bpy.ops.di.animate_envmaps(maps=maps, count=300))
+          lambda: bpy.ops.di.animate_envmaps(count=300))
     write_json("stipples_envmaps.json", {"machine": machine(), "rows": rows})
     di.unregister()
 

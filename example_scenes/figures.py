@@ -18,8 +18,6 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-from displacement_interpolation.core.interpolate import DisplacementInterpolation  # noqa: E402
-
 TIMES = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 
@@ -58,30 +56,39 @@ def grid_points(size):
 
 
 def plot_1d(q, h, height=120, top=None):
-    """Rasterise a curve as a filled plot: an (height, len(q), 4) RGBA image, bottom-up."""
+    """Rasterise a curve as a filled plot: an (height, len(q), 4) RGBA image, top row first."""
     top = top or h.max()
     level = np.clip(h / top, 0, 1) * (height - 4)
     rows = np.arange(height)[:, None]
     fill = rows < level[None, :]
     img = np.ones((height, q.size, 4), np.float32)
     img[fill] = (0.25, 0.45, 0.8, 1.0)
-    return img
+    return img[::-1].copy()
 
 
 def grey(img, top):
-    v = np.clip(img / top, 0, 1)[::-1]  # Blender images are bottom-up
+    v = np.clip(img / top, 0, 1)
     return np.dstack([1 - v, 1 - v, 1 - v, np.ones_like(v)]).astype(np.float32)
+
+
+def interpolator():
+    from common import module
+    return module("core.interpolate").DisplacementInterpolation
+
+
+LABELS = [f"t = {t:g}" for t in TIMES]
 
 
 def figure2(out, write_png, contact_sheet):
     x = np.linspace(0, 1, 300)
     f, g = gauss(x, 0.25, 0.04), 2.0 * gauss(x, 0.72, 0.07)
-    di = DisplacementInterpolation(x, f, x, g, neighbor=6)
+    di = interpolator()(x, f, x, g, neighbor=6)
     q = np.linspace(0, 1, 300)
     top = 1.05 * g.max()
     rows = [[plot_1d(q, (1 - t) * np.interp(q, x, f) + t * np.interp(q, x, g), top=top) for t in TIMES],
             [plot_1d(q, di.evaluate(t, q), top=top) for t in TIMES]]
-    write_png(os.path.join(out, "fig2_two_gaussians.png"), contact_sheet(rows))
+    write_png(os.path.join(out, "fig2_two_gaussians.png"),
+              contact_sheet(rows, ["linear", "displacement"], LABELS, title="figure 2: two gaussians"))
 
 
 def figure5(out, write_png, contact_sheet):
@@ -91,20 +98,22 @@ def figure5(out, write_png, contact_sheet):
     top = 2.1
     rows = [[plot_1d(q, (1 - t) * np.interp(q, x, f) + t * np.interp(q, x, g), top=top) for t in TIMES]]
     for bands in (1, 2, 3):
-        di = DisplacementInterpolation(x, f, x, g, neighbor=6, bands=bands)
+        di = interpolator()(x, f, x, g, neighbor=6, bands=bands)
         rows.append([plot_1d(q, di.evaluate(t, q), top=top) for t in TIMES])
-    write_png(os.path.join(out, "fig5_bands.png"), contact_sheet(rows))
+    write_png(os.path.join(out, "fig5_bands.png"),
+              contact_sheet(rows, ["linear", "1 band", "2 bands", "3 bands"], LABELS, title="figure 5: a bump on a constant"))
 
 
 def figure7(out, write_png, contact_sheet, size=140):
     pts = grid_points(size)
     for name, f, g, neighbor in figure7_inputs(size):
         t0 = time.perf_counter()
-        di = DisplacementInterpolation(pts, f.ravel(), pts, g.ravel(), neighbor=neighbor)
+        di = interpolator()(pts, f.ravel(), pts, g.ravel(), neighbor=neighbor)
         frames = [di.evaluate(t, pts).reshape(size, size) for t in TIMES]
         top = max(f.max(), g.max())
         rows = [[grey((1 - t) * f + t * g, top) for t in TIMES], [grey(h, top) for h in frames]]
-        write_png(os.path.join(out, f"fig7_{name}.png"), contact_sheet(rows))
+        write_png(os.path.join(out, f"fig7_{name}.png"),
+                  contact_sheet(rows, ["linear", "displacement"], LABELS, title=f"figure 7: {name}"))
         res = max(max(r[2], r[3]) for r in di.fit_residuals)
         print(f"fig7 {name}: fit + transport + 5 frames {time.perf_counter() - t0:.1f} s, "
               f"worst RBF residual {100 * res:.2f} % of |f|", flush=True)
@@ -113,13 +122,14 @@ def figure7(out, write_png, contact_sheet, size=140):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="out")
+    ap.add_argument("--quick", action="store_true", help="small grids (the tests use it)")
     args = ap.parse_args(argv)
     out = os.path.join(args.out, "figures")
     os.makedirs(out, exist_ok=True)
     from common import contact_sheet, write_png
     figure2(out, write_png, contact_sheet)
     figure5(out, write_png, contact_sheet)
-    figure7(out, write_png, contact_sheet)
+    figure7(out, write_png, contact_sheet, size=40 if args.quick else 140)
     print(f"figures written to {os.path.abspath(out)}")
 
 

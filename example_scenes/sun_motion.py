@@ -1,14 +1,17 @@
-"""Sun motion between environment maps, rendered in Cycles.
+"""Sun motion between environment maps, rendered in Cycles: the paper's Figure 15.
 
     blender --background --python example_scenes/sun_motion.py -- --out out
     python example_scenes/sun_motion.py --out out        (with the bpy module)
 
-Case 1: Blender's bundled CC0 maps sunrise.exr -> sunset.exr. For each rendered frame the
-sheet shows our moving lamps (top) and the linear cross-fade of the maps (bottom). Frame 1
-is also rendered lit by the map itself, and the mean difference to the lamps is printed.
-Case 2: a day of three skies baked from Blender's own sky model at known sun positions
-(morning, noon, evening); the sun of skies baked half-way between keys, never given to the
-interpolation, is compared with the lamps' sun there (printed in degrees).
+Day: three skies baked from Blender's own sky model (real sun size, 0.545 degrees) at
+morning, noon and evening sun positions are the keys. Rows of day_comparison.png, five
+times of the day left to right: our lamps (moving on great circles: the shadow turns),
+the cross-fade of the keys' lamp sets (two fixed shadows trading places), and the sky
+model itself at that time (the reference the maps never showed). day_animation.mp4 plays
+ours beside the cross-fade. The sun of skies baked half-way between keys, never given to
+the interpolation, is compared with the lamps' sun (printed in degrees).
+Bundled maps: Blender's CC0 sunrise.exr -> sunset.exr, rows ours / cross-faded lamp sets /
+the cross-faded maps as world light (bundled_comparison.png).
 """
 import os
 import sys
@@ -19,72 +22,97 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
+import sky_bake  # noqa: E402
+
+ROLE_CROSSFADE = "crossfade_comparison"
 
 
-def build_set(scene):
-    def add(mesh_op, loc, **kw):
+def build_set():
+    """A sundial on a ground plane, with a few shapes whose shadows show the sun's path."""
+    def add(mesh_op, loc, color, **kw):
         mesh_op(location=loc, **kw)
-        return bpy.context.active_object
+        ob = bpy.context.active_object
+        mat = bpy.data.materials.new(ob.name)
+        if bpy.app.version < (5, 0, 0):
+            mat.use_nodes = True
+        mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*color, 1.0)
+        mat.node_tree.nodes["Principled BSDF"].inputs["Roughness"].default_value = 0.7
+        ob.data.materials.append(mat)
+        return ob
 
-    add(bpy.ops.mesh.primitive_plane_add, (0, 0, 0), size=14)
-    add(bpy.ops.mesh.primitive_cube_add, (-1.6, 0.4, 0.75), size=1.5)
-    add(bpy.ops.mesh.primitive_cylinder_add, (1.4, -0.6, 1.0), radius=0.35, depth=2.0)
-    add(bpy.ops.mesh.primitive_uv_sphere_add, (0.2, 1.8, 0.6), radius=0.6)
-    add(bpy.ops.mesh.primitive_cone_add, (0.6, -2.0, 0.7), radius1=0.6, depth=1.4)
-
-
-def set_lighting(scene, lamps_visible, world_gate):
-    """lamps + black world for non-camera rays, or no lamps + the maps' own light."""
-    from displacement_interpolation.addon import scene_data, sun_lamps
-
-    coll = scene_data.find_owned_collection(scene, sun_lamps.ROLE_LAMPS)
-    coll.hide_render = not lamps_visible
-    nodes = scene.world.node_tree.nodes
-    gate = [n for n in nodes if n.type == "LIGHT_PATH"][0].outputs["Is Camera Ray"].links[0].to_node
-    gate.inputs[0].default_value = 0.0
-    tree = scene.world.node_tree
-    link = gate.inputs[0].links[0] if gate.inputs[0].links else None
-    if world_gate and link is None:
-        tree.links.new([n for n in nodes if n.type == "LIGHT_PATH"][0].outputs["Is Camera Ray"], gate.inputs[0])
-    elif not world_gate and link is not None:
-        tree.links.remove(link)
-        gate.inputs[0].default_value = 1.0
+    add(bpy.ops.mesh.primitive_plane_add, (0, 0, 0), (0.55, 0.53, 0.5), size=400)
+    add(bpy.ops.mesh.primitive_cylinder_add, (0, 0, 1.6), (0.8, 0.25, 0.15), radius=0.12, depth=3.2)
+    add(bpy.ops.mesh.primitive_cube_add, (-2.6, 1.2, 0.6), (0.2, 0.35, 0.7), size=1.2)
+    add(bpy.ops.mesh.primitive_uv_sphere_add, (2.2, 1.8, 0.7), (0.85, 0.75, 0.3), radius=0.7)
+    add(bpy.ops.mesh.primitive_cone_add, (1.6, -2.2, 0.8), (0.3, 0.6, 0.35), radius1=0.6, depth=1.6)
 
 
-def main():
-    args = common.parse(__doc__.splitlines()[0], lambda ap: (
-        ap.add_argument("--lights", type=int, default=48),
-        ap.add_argument("--frames", type=int, default=48),
-        ap.add_argument("--shots", type=int, default=5)))
-    out = os.path.join(os.path.abspath(args.out), "sun_motion")
-    os.makedirs(out, exist_ok=True)
-    scene = common.new_scene(args, camera_location=(9.0, -9.0, 6.5), look_at=(0, 0, 0.6))
+def stage(args):
+    # Looking down at 34 degrees: the horizon stays out of frame, the ground is the screen.
+    scene = common.new_scene(args, camera_location=(9.0, -9.0, 8.5), look_at=(0, 0, 0.2), lens=30)
     common.enable_addon()
-    build_set(scene)
-    world = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
-    maps = [os.path.join(world, "sunrise.exr"), os.path.join(world, "sunset.exr")]
+    build_set()
+    scene.cycles.use_light_tree = False  # faster with many distant lights (README, bench)
+    return scene
+
+
+def crossfade_paths(sets):
+    """The control: every key's own lamps, fixed in place, fading in and out with the keys."""
+    envmap = common.module("core.envmap")
+    keys, total = len(sets), sum(s.count for s in sets)
+    directions = np.concatenate([s.directions for s in sets])
+    rgb = np.zeros((keys, total, 3))
+    start = 0
+    for k, s in enumerate(sets):
+        rgb[k, start:start + s.count] = s.rgb_power
+        start += s.count
+    return envmap.LightPaths(np.repeat(directions[None], keys, axis=0), rgb,
+                             np.repeat(np.concatenate([s.angle for s in sets])[None], keys, axis=0),
+                             np.concatenate([s.channel for s in sets]))
+
+
+def animate(scene, maps, frames, lights):
+    """Our lamps (the add-on, from its list) and the cross-fade control beside them."""
+    st = scene.di_settings
+    st.envmaps.clear()
+    for path, frame in zip(maps, frames):
+        bpy.ops.di.list_add(target="MAPS", filepath=path, frame=frame)
     t0 = time.perf_counter()
-    res = bpy.ops.di.animate_envmaps(maps=[{"name": str(k), "filepath": p, "frame": f}
-                                           for k, (p, f) in enumerate(zip(maps, (1, args.frames)))],
-                                     count=args.lights)
-    print(f"[sun_motion] animate_envmaps {res} in {time.perf_counter() - t0:.2f} s")
-    scene.cycles.use_light_tree = False  # faster with many distant lights (see README)
-    shots = np.linspace(1, args.frames, args.shots).round().astype(int)
-    rows = {"lamps": [], "crossfade": []}
-    for name, lamps, gate in (("lamps", True, True), ("crossfade", False, False)):
-        set_lighting(scene, lamps, gate)
+    assert bpy.ops.di.animate_envmaps(count=lights) == {"FINISHED"}
+    print(f"[sun_motion] animate_envmaps: {time.perf_counter() - t0:.2f} s", flush=True)
+    envmap, sun_lamps = common.module("core.envmap"), common.module("addon.sun_lamps")
+    sets = [envmap.extract_lights(envmap.validate(envmap.load(p))[0], lights) for p in maps]
+    sun_lamps.build_lamps(scene, crossfade_paths(sets), frames, ROLE_CROSSFADE, "Cross-fade Lamps (comparison)")
+    return sets
+
+
+def show(scene, variant):
+    """Which lighting renders: 'ours', 'crossfade' or 'world' (lamps off, the world lights)."""
+    scene_data = common.module("addon.scene_data")
+    for role, on in ((scene_data.ROLE_LAMPS, variant == "ours"), (ROLE_CROSSFADE, variant == "crossfade")):
+        scene_data.find_owned_collection(scene, role).hide_render = not on
+
+
+def world_lights_everything(world):
+    """The add-on's world shows the maps to camera rays only; this makes them light the
+    scene too (the cross-faded maps as world light)."""
+    nt = world.node_tree
+    path = next(n for n in nt.nodes if n.type == "LIGHT_PATH")
+    link = path.outputs["Is Camera Ray"].links[0]
+    gate = link.to_node
+    nt.links.remove(link)
+    gate.inputs[0].default_value = 1.0
+
+
+def render_rows(scene, out, name, shots, variants):
+    rows = {v: [] for v in variants}
+    for variant, prepare in variants.items():
+        prepare()
         for f in shots:
             t0 = time.perf_counter()
-            rows[name].append(common.render_frame(scene, int(f), os.path.join(out, f"{name}_{f:04d}.png")))
-            print(f"[sun_motion] {name} frame {f}: {time.perf_counter() - t0:.2f} s")
-    sheet = common.contact_sheet([rows["lamps"], rows["crossfade"]])
-    common.write_png(os.path.join(out, "contact_sheet.png"), sheet)
-    err = np.abs(rows["lamps"][0][..., :3] - rows["crossfade"][0][..., :3]).mean()
-    ref = rows["crossfade"][0][..., :3].mean()
-    print(f"[sun_motion] frame 1, lamps vs the map's own light: mean |difference| {err:.4f} "
-          f"({100 * err / max(ref, 1e-9):.1f} % of the mean pixel)")
-    print(f"[sun_motion] wrote {out}/contact_sheet.png")
-    day_sequence(args, out)
+            rows[variant].append(common.render_frame(scene, int(f), os.path.join(out, f"{name}_{variant}_{f:03d}.png")))
+            print(f"[sun_motion] {name} {variant} frame {f}: {time.perf_counter() - t0:.1f} s", flush=True)
+    return rows
 
 
 def sun(elevation_deg, azimuth_deg):
@@ -92,32 +120,102 @@ def sun(elevation_deg, azimuth_deg):
     return np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
 
 
-def day_sequence(args, out):
-    from displacement_interpolation.addon import scene_data, sky_bake, sun_lamps
-    from displacement_interpolation.core import envmap as em
-    from displacement_interpolation.core.manifold import Sphere
-
-    scene = common.new_scene(args, camera_location=(9.0, -9.0, 6.5), look_at=(0, 0, 0.6))
-    build_set(scene)
-    keys = [sun(15, 150), sun(60, 90), sun(15, 30)]
-    frames = [1, 25, 49]
-    paths = [sky_bake.bake_sky(d, os.path.join(out, f"sky_key{k}.exr")) for k, d in enumerate(keys)]
-    res = bpy.ops.di.animate_envmaps(maps=[{"name": str(k), "filepath": p, "frame": f}
-                                           for k, (p, f) in enumerate(zip(paths, frames))], count=args.lights)
-    print(f"[sun_motion] day sequence {res}")
-    lights = [em.extract_lights(sun_lamps.read_map(p)[1], args.lights) for p in paths]
-    interp = em.interpolate_sequence(lights)
+def day(args, out):
+    scene = stage(args)
+    Sphere = common.module("core.manifold").Sphere
+    envmap = common.module("core.envmap")
+    keys = [sun(14, 125), sun(58, 190), sun(14, 255)]  # morning, noon, evening
+    frames = [1, (args.frames + 1) // 2, args.frames]
+    # Real sun size at 1024 x 512 (the disc spans 1.5 pixels); a wider sun in quick runs,
+    # where a 128-pixel bake could miss a real one.
+    width, sun_size = (128, 4.0) if args.quick else (1024, sky_bake.SUN_DIAMETER_DEG)
+    maps = [sky_bake.bake_sky(d, os.path.join(out, f"sky_key{k}.exr"), width=width, samples=16,
+                              sun_size_deg=sun_size) for k, d in enumerate(keys)]
+    sets = animate(scene, maps, frames, args.lights)
+    # Held-out skies half-way between keys: where the interpolated sun should be.
+    paths = envmap.interpolate_sequence(sets)
     for k in range(2):
         held = Sphere().geodesic(keys[k][None], keys[k + 1][None], 0.5)[0]
-        truth = em.dominant_direction(em.extract_lights(em.load(sky_bake.bake_sky(held, os.path.join(out, f"sky_held{k}.exr"))), 64))
-        got = em.dominant_direction(interp.at(k + 0.5))
+        truth = envmap.dominant_direction(envmap.extract_lights(envmap.load(sky_bake.bake_sky(
+            held, os.path.join(out, f"sky_held{k}.exr"), width=width, sun_size_deg=sun_size)), 64))
+        got = envmap.dominant_direction(paths.at(k + 0.5))
         err = np.degrees(np.arctan2(np.linalg.norm(np.cross(got, truth)), got @ truth))
-        print(f"[sun_motion] held-out sky at frame {(frames[k] + frames[k + 1]) // 2}: sun error {err:.2f} degrees")
-    scene.cycles.use_light_tree = False
-    row = [common.render_frame(scene, int(f), os.path.join(out, f"day_{f:04d}.png")) for f in (1, 13, 25, 37, 49)]
-    common.write_png(os.path.join(out, "day_sequence.png"), common.contact_sheet([row]))
-    assert scene_data.find_owned_collection(scene, sun_lamps.ROLE_LAMPS) is not None
-    print(f"[sun_motion] wrote {out}/day_sequence.png")
+        print(f"[sun_motion] held-out sky half-way between keys {k} and {k + 1}: sun error {err:.2f} degrees")
+    show(scene, "ours")
+    exposure = common.auto_exposure(scene, frames)
+    print(f"[sun_motion] exposure {exposure:.2f} stops (AgX)")
+    every = list(range(1, args.frames + 1))
+    rows = render_rows(scene, out, "day", every, {"ours": lambda: show(scene, "ours"),
+                                                  "crossfade": lambda: show(scene, "crossfade")})
+    # The animation: ours beside the cross-fade, labelled.
+    os.makedirs(os.path.join(out, "day_frames"), exist_ok=True)
+    frame_paths = []
+    for f, ours, fade in zip(every, rows["ours"], rows["crossfade"]):
+        pair = common.contact_sheet([[common.labelled(ours, "ours: moving lamps"),
+                                      common.labelled(fade, "cross-fade of lamp sets")]], gap=4)
+        path = os.path.join(out, "day_frames", f"frame_{f:04d}.png")
+        common.write_png(path, common.paste(pair, common.text_image(f"frame {f}"), pair.shape[0] - 18, 8))
+        frame_paths.append(path)
+    common.encode_mp4(frame_paths, os.path.join(out, "day_animation.mp4"), fps=12)
+    # The comparison sheet: five times of the day, with the sky model itself as reference.
+    shots = np.linspace(1, args.frames, args.shots).round().astype(int)
+    index = [every.index(int(f)) for f in shots]
+    reference = []
+    for f in shots:
+        t = float(np.interp(f, frames, [0, 1, 2]))
+        k = min(int(t), 1)
+        truth = Sphere().geodesic(keys[k][None], keys[k + 1][None], t - k)[0]
+        scene.world, keep = sky_bake.sky_world(truth, f"Sky at frame {f}"), scene.world
+        show(scene, "world")
+        reference.append(common.render_frame(scene, int(f), os.path.join(out, f"day_reference_{f:03d}.png")))
+        bpy.data.worlds.remove(scene.world)
+        scene.world = keep
+    sheet = common.contact_sheet([[rows["ours"][i] for i in index], [rows["crossfade"][i] for i in index], reference],
+                                 row_titles=["ours", "cross-fade", "sky model"],
+                                 column_titles=[f"frame {f}" for f in shots],
+                                 title="day: three baked skies as keys (morning, noon, evening)")
+    common.write_png(os.path.join(out, "day_comparison.png"), sheet)
+    print(f"[sun_motion] wrote {out}/day_comparison.png and day_animation.mp4")
+
+
+def bundled(args, out):
+    scene = stage(args)
+    world_dir = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
+    maps = [os.path.join(world_dir, "sunrise.exr"), os.path.join(world_dir, "sunset.exr")]
+    frames = [1, args.frames]
+    animate(scene, maps, frames, args.lights)
+    show(scene, "ours")
+    common.auto_exposure(scene, frames)
+    shots = np.linspace(1, args.frames, args.shots).round().astype(int)
+
+    def world_light():
+        show(scene, "world")
+        world_lights_everything(scene.world)
+
+    rows = render_rows(scene, out, "bundled", shots, {"ours": lambda: show(scene, "ours"),
+                                                      "crossfade": lambda: show(scene, "crossfade"),
+                                                      "maps": world_light})
+    sheet = common.contact_sheet([rows["ours"], rows["crossfade"], rows["maps"]],
+                                 row_titles=["ours", "cross-fade", "maps as light"],
+                                 column_titles=[f"frame {f}" for f in shots],
+                                 title="bundled maps: sunrise.exr to sunset.exr")
+    common.write_png(os.path.join(out, "bundled_comparison.png"), sheet)
+    print(f"[sun_motion] wrote {out}/bundled_comparison.png")
+
+
+def main():
+    args = common.parse(__doc__.splitlines()[0], lambda ap: (
+        ap.add_argument("--lights", type=int, default=64),
+        ap.add_argument("--frames", type=int, default=36),
+        ap.add_argument("--shots", type=int, default=5)), samples=8)
+    if args.quick:
+        args.frames, args.shots, args.lights = 5, 3, 8
+    out = os.path.join(os.path.abspath(args.out), "sun_motion")
+    os.makedirs(out, exist_ok=True)
+    t0 = time.perf_counter()
+    day(args, out)
+    bundled(args, out)
+    print(f"[sun_motion] done in {time.perf_counter() - t0:.0f} s")
 
 
 if __name__ == "__main__":
