@@ -199,7 +199,40 @@ class _Pair:
 
 
 class DisplacementInterpolation:
-    """Fit and solve once; then evaluate h_t for any t in [0, 1] cheaply."""
+    """Displacement interpolation between two sampled functions (the paper's section 3).
+
+    Fit and solve once; then evaluate h_t for any t in [0, 1] cheaply.
+
+    Parameters
+    ----------
+    samples_f, values_f : array_like, shapes (n, d) and (n,)
+        Samples of f (any positions; unit vectors on the sphere) and its values.
+    samples_g, values_g : array_like, shapes (m, d) and (m,)
+        The same for g.
+    manifold : {'euclidean', 'sphere', 'torus'}
+        The domain; particles move along its geodesics.
+    neighbor : int
+        RBF width sigma_i = distance to the N-th nearest sample (1 to 64).
+    bands : int
+        Frequency bands (1 to 8); the lowest is blended linearly, the others advected.
+    periods : array_like, optional
+        Torus periods.
+    band_scale : float, optional
+        Finest band split scale (default: the coarsest smoothing is 1/8 of the domain).
+    p : float
+        Transport cost exponent (geodesic distance^p).
+    cutoff : float
+        Kernels are truncated at cutoff * sigma when fitting.
+    method : {'rbf', 'inverse_cdf'}
+        'inverse_cdf' is the closed-form 1-D special case (section 3.5).
+    progress, cancel
+        As for :func:`transport.solve`.
+
+    Raises
+    ------
+    InterpolationError
+        Malformed samples or values, or parameters out of range.
+    """
 
     def __init__(self, samples_f, values_f, samples_g, values_g, *, manifold="euclidean", neighbor=10,
                  bands=1, periods=None, band_scale=None, p=2, cutoff=4.0, method="rbf",

@@ -40,12 +40,35 @@ def density(image, *, gamma=1.0, contrast=1.0, invert=False):
 
 def stipple(image, count=defaults.STIPPLE_COUNT, *, iterations=defaults.LLOYD_ITERATIONS, seed=0, tolerance=0.01, supersample=1, gamma=1.0,
             contrast=1.0, invert=False, energies=None, progress=None, cancel=None):
-    """Weighted Voronoi stippling: ``count`` points (count, 2) in pixel units, deterministic
-    for a seed. Lloyd iterations move each point to the density-weighted centroid of its
-    Voronoi cell (computed over pixel centres with a KD-tree) until the mean move is below
-    ``tolerance`` pixels or ``iterations`` is reached. If ``energies`` is a list, the Lloyd
-    energy (sum of density x squared distance to the owning point) of each iteration is
-    appended to it."""
+    """Weighted Voronoi stippling (Secord 2002).
+
+    Lloyd iterations move each point to the density-weighted centroid of its Voronoi cell
+    (computed over pixel centres with a k-d tree) until the mean move is below
+    ``tolerance`` pixels or ``iterations`` is reached.
+
+    Parameters
+    ----------
+    image : array_like, shape (H, W), (H, W, 3) or (H, W, 4)
+        Dark is dense; an alpha channel masks. 8-bit values are scaled to [0, 1].
+    count : int
+        Stipples, 1 to 1,000,000.
+    iterations, tolerance : int, float
+        Lloyd iterations at most, and the mean move (pixels) that stops them early.
+    seed : int
+        The result is deterministic for a seed.
+    supersample, gamma, contrast, invert
+        Density shaping: pixels per side per pixel, and the curve of :func:`density`.
+    energies : list, optional
+        Receives the Lloyd energy (sum of density x squared distance) of each iteration.
+    progress, cancel
+        As for :func:`transport.solve`.
+
+    Returns
+    -------
+    ndarray, shape (count, 2)
+        Positions in pixel units: x to the right, y down, pixel (r, c) covers
+        [c, c+1) x [r, r+1).
+    """
     if not (isinstance(count, (int, np.integer)) and 1 <= count <= 1_000_000):
         raise StippleError(f"count must be an integer from 1 to 1,000,000, got {count!r}")
     rho = density(image, gamma=gamma, contrast=contrast, invert=invert)
@@ -120,9 +143,23 @@ def orientations(image, points, scale=2.0, *, gamma=1.0, contrast=1.0, invert=Fa
 
 
 def pair(points_a, points_b, *, max_seconds=None, progress=None, cancel=None):
-    """Exact optimal assignment for equal counts: ``points_b[perm[i]]`` is the partner of
-    ``points_a[i]`` (minimal total squared distance, hence collision-free straight paths).
-    For unequal counts resample one side first (see ``resample``)."""
+    """Exact optimal assignment of two stipple sets (squared Euclidean cost).
+
+    Minimal total squared distance: every stipple moves on a straight line at constant
+    speed and no two ever meet (the paths of an optimal quadratic plan do not collide).
+
+    Parameters
+    ----------
+    points_a, points_b : array_like, shape (n, 2)
+        Equal counts (for unequal counts resample one side first, see :func:`resample`).
+    max_seconds, progress, cancel
+        As for :func:`transport.solve`.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``points_b[perm[i]]`` is the partner of ``points_a[i]``.
+    """
     a = np.asarray(points_a, float)
     b = np.asarray(points_b, float)
     if a.shape != b.shape:

@@ -203,15 +203,59 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
           tolerance=0.0, multiscale=True, progress=None, cancel=None):
     """Exact optimal transport between masses ``a`` (at x) and ``b`` (at y).
 
-    Ground cost: ``metric='sqeuclidean'`` |x-y|^2; ``'euclidean'`` |x-y|^p; ``'sphere'``
-    great-circle distance^p between unit vectors; ``'torus'`` wrapped distance^p with the
-    given ``periods``; or a dense ``cost`` matrix (then x, y are not given).
-    Totals of a and b must agree to ``mass_rtol`` (no silent rescaling).
-    Raises SolverLimitReached on ``max_iterations``/``max_seconds`` and SolverCancelled
-    when ``cancel.is_set()`` becomes true; never returns a non-optimal plan.
-    ``multiscale``: for point problems of at least MULTISCALE_MIN points per side, first
-    solve the problem between k-d cells of ~8 points and let its duals choose the first
-    candidate arcs (faster when the optimal map is far from the identity; same optimum).
+    The plan is found by the bundled network simplex and returned only once a pricing pass
+    over all n * m pairs finds no violated dual constraint: the duals certify optimality.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (n,) and (m,)
+        Non-negative, finite masses. Their totals must agree to ``mass_rtol`` (no silent
+        rescaling); zero masses are allowed.
+    x, y : array_like, shape (n, d) and (m, d), optional
+        Points of the sources and targets (not given with ``cost``).
+    metric : {'sqeuclidean', 'euclidean', 'sphere', 'torus'}
+        Ground cost: |x-y|^2; |x-y|^p; great-circle distance^p between unit vectors of R^d;
+        wrapped distance^p on the flat torus with the given ``periods``.
+    p : float
+        Exponent of the distance, >= 1 (2 for 'sqeuclidean').
+    periods : array_like, shape (d,), optional
+        Torus periods (``metric='torus'`` only).
+    cost : array_like, shape (n, m), optional
+        A dense cost matrix instead of points.
+    max_iterations, max_seconds : int or float, optional
+        Explicit limits; reaching one raises :class:`SolverLimitReached`.
+    mass_rtol : float
+        Allowed relative difference of the two totals.
+    threads : int
+        Pricing threads (0: all hardware threads).
+    shortlist, tolerance : int, float
+        Candidate targets per source (0: automatic) and the relative pricing tolerance
+        (0: 1e-14); for experiments.
+    multiscale : bool
+        For point problems of at least ``MULTISCALE_MIN`` points per side, first solve the
+        problem between k-d cells of ~8 points and let its duals choose the first candidate
+        arcs (faster when the optimal map is far from the identity; same optimum).
+    progress : callable, optional
+        ``progress(stage, fraction, message)``, called about every 50 ms.
+    cancel : object with ``is_set()``, optional
+        Set it from another thread to stop the solve (:class:`SolverCancelled`).
+
+    Returns
+    -------
+    TransportResult
+        ``source, target, mass`` (at most n + m - 1 entries), ``cost``, duals ``u, v``
+        with u_i + v_j <= c_ij for every pair and equality on the plan, ``iterations``
+        (pivots) and ``rounds`` (full pricing passes).
+
+    Raises
+    ------
+    TransportInputError
+        Malformed input; the message names the argument.
+    ResourceError
+        The problem would not fit in the available memory (estimate in the message).
+    SolverLimitReached, SolverCancelled
+        An explicit limit was reached, or the cancel token was set. A non-optimal plan is
+        never returned.
     """
     a, b, metric, x, y, c, periods_arr, p = _prepare(a, b, x, y, metric, p, periods, cost)
     sa, sb = float(a.sum()), float(b.sum())
@@ -303,7 +347,20 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
 def assign(x, y, *, metric="sqeuclidean", p=2, periods=None, **kwargs):
     """Exact optimal assignment between equal-size point sets (unit masses).
 
-    Returns an AssignmentResult whose ``perm`` pairs x[i] with y[perm[i]].
+    Parameters
+    ----------
+    x, y : array_like, shape (n, d)
+        The two point sets (equal counts).
+    metric, p, periods
+        As for :func:`solve`.
+    **kwargs
+        Further arguments of :func:`solve` (limits, progress, cancel).
+
+    Returns
+    -------
+    AssignmentResult
+        ``perm`` pairs x[i] with y[perm[i]]; ``cost`` (sum of c(x_i, y_perm[i])), duals
+        ``u, v`` and ``iterations``.
     """
     x = _as_points(x, "x")
     y = _as_points(y, "y")

@@ -149,3 +149,14 @@ def test_stipple_panel(tmp_path):
     st.stipple_index = 1
     stipples = [o for o in operators(draw(panels.DI_PT_stipples_view3d)) if o[0] == "di.image_to_stipples"][0]
     assert stipples[1]["filepath"] == "/images/b.png" and stipples[2] is True
+
+
+def test_every_operator_that_changes_data_is_one_undo_step():
+    """Blender pushes one undo step per operator run with the UNDO flag. The bpy module has
+    no undo stack to exercise (ed.undo's poll fails without a window), so the flag is what
+    can be checked here."""
+    from displacement_interpolation.addon import lists, operators
+    for cls in lists.CLASSES + operators.CLASSES:
+        if issubclass(cls, bpy.types.Operator):
+            assert {"REGISTER", "UNDO"} <= set(cls.bl_options), cls.bl_idname
+    assert not bpy.ops.ed.undo.poll()  # as said: nothing more to test headless

@@ -41,7 +41,14 @@ def test_brightest_light_points_at_the_sun():
     for az, el in [(30, 40), (-120, 10), (200, 65)]:
         sun = from_az_el(az, el)
         lights = em.extract_lights(sun_map(sun), 64)
-        assert np.degrees(np.arccos(np.clip(dominant(lights) @ sun, -1, 1))) < 1.0
+        # Measured 0.08, 0.27, 0.12 degrees (the disc is 2 degrees across, 128 x 256 map).
+        assert np.degrees(np.arccos(np.clip(dominant(lights) @ sun, -1, 1))) < 0.8
+
+
+# Relative RMS irradiance error of the lights against the map. Measured (luminance, 300
+# lights / per channel, 100 per channel): sunrise 0.044 / 0.21 %, sunset 0.11 / 0.65 %,
+# city 0.10 / 0.39 %, forest 0.11 / 0.68 %.
+IRRADIANCE_BOUND = {"luminance": 0.0035, "per_channel": 0.02}
 
 
 @pytest.mark.parametrize("name", ["sunrise", "sunset", "city", "forest"])
@@ -50,9 +57,9 @@ def test_lights_carry_all_energy_and_irradiance(name, mode):
     img = em.load(os.path.join(bundled_world_maps(), name + ".exr"))
     assert img.shape == (512, 1024, 3)
     lights = em.extract_lights(img, 300 if mode == "luminance" else 100, mode)
-    total = em.map_energy(img)
-    assert np.allclose(lights.total_power(), total, rtol=1e-6)
-    assert em.irradiance_error(img, lights) <= 0.02
+    total = em.map_energy(em.validate(img)[0])
+    assert np.allclose(lights.total_power(), total, rtol=1e-12)  # measured <= 1e-13
+    assert em.irradiance_error(img, lights) <= IRRADIANCE_BOUND[mode]
 
 
 def test_sun_moves_on_the_geodesic_not_a_crossfade():
@@ -62,7 +69,7 @@ def test_sun_moves_on_the_geodesic_not_a_crossfade():
     paths = em.interpolate_lights(a, b)
     mid = paths.at(0.5)
     expected = Sphere().geodesic(s0[None], s1[None], 0.5)[0]
-    assert np.degrees(np.arccos(np.clip(dominant(mid) @ expected, -1, 1))) < 2.0
+    assert np.degrees(np.arccos(np.clip(dominant(mid) @ expected, -1, 1))) < 0.4  # measured 0.14
     # The sun's full power arrives there, not half of it.
     near = mid.directions @ expected > np.cos(np.radians(10))
     sun_power = (dominant_power := (mid.rgb_power @ em.LUMA)[near].sum())
@@ -75,19 +82,27 @@ def test_sun_moves_on_the_geodesic_not_a_crossfade():
     assert fade_power.max() < 0.6 * max((a.rgb_power @ em.LUMA).max(), (b.rgb_power @ em.LUMA).max())
 
 
-def test_energy_is_linear_in_t_and_sequences_are_continuous():
-    maps = [sun_map(from_az_el(az, el)) for az, el in [(-80, 5), (0, 50), (80, 5)]]
-    sets = [em.extract_lights(m * (k + 1), 32) for k, m in enumerate(maps)]
+@pytest.mark.parametrize("mode", ["luminance", "per_channel"])
+def test_rgb_power_is_linear_in_t_and_sequences_are_continuous(mode):
+    """Eq. 5 per channel: the lamps' total RGB power is (1 - s) E_k + s E_k+1 at every t,
+    here with keys of different colours (an orange low sun, a white high one, a blue sky)."""
+    tints = [np.array([1.0, 0.55, 0.25]), np.array([1.0, 1.0, 0.95]), np.array([0.8, 0.6, 0.4])]
+    maps = []
+    for (az, el), tint, k in zip([(-80, 5), (0, 50), (80, 5)], tints, range(3)):
+        img = sun_map(from_az_el(az, el)) * tint * (k + 1)
+        img += em.pixel_directions(128, 256)[..., 2:3].clip(0) * np.array([0.2, 0.4, 1.0])  # a blue sky
+        maps.append(img)
+    sets = [em.extract_lights(m, 32, mode) for m in maps]
     paths = em.interpolate_sequence(sets)
-    totals = [s.total_power() @ em.LUMA for s in sets]
-    for t in np.linspace(0, 2, 9):
+    totals = [s.total_power() for s in sets]
+    for t in np.linspace(0, 2, 17):
         k = min(int(t), 1)
         s = t - k
         expect = (1 - s) * totals[k] + s * totals[k + 1]
-        assert (paths.at(t).rgb_power @ em.LUMA).sum() == pytest.approx(expect, rel=1e-6)
+        assert np.allclose(paths.at(t).total_power(), expect, rtol=1e-9, atol=0), t
     # Every lamp exists at every key: the key sets are reproduced exactly.
     for k, s in enumerate(sets):
-        assert np.allclose(paths.at(float(k)).total_power(), s.total_power(), rtol=1e-6)
+        assert np.allclose(paths.at(float(k)).total_power(), s.total_power(), rtol=1e-12)
 
 
 def test_lamp_rotation_keys_give_exact_great_circles(rng):

@@ -15,7 +15,8 @@ def test_pip_install_builds_the_solver_and_the_transport_tests_pass(tmp_path):
     venv = tmp_path / "venv"
     subprocess.run([getattr(sys, "_base_executable", sys.executable), "-m", "venv", str(venv)], check=True)
     py = str(venv / "bin" / "python")
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "VIRTUAL_ENV"))}
+    # A library user's environment: no bpy, so not CI's rule that bpy must import.
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "VIRTUAL_ENV")) and k != "CI"}
     # Versions pinned like the test environments (requirements-py3xx.txt).
     pins = {line.split("==")[0].lower(): line.strip() for line in
             open(os.path.join(ROOT, f"requirements-py{sys.version_info[0]}{sys.version_info[1]}.txt"))

@@ -10,6 +10,18 @@ import pytest
 from displacement_interpolation.core import transport as tr
 
 
+def pair_costs(x, y, metric="sqeuclidean", p=2, periods=None):
+    """c(x_k, y_k) for each row k, in numpy."""
+    if metric == "sqeuclidean":
+        return ((x - y) ** 2).sum(1)
+    if metric == "euclidean":
+        return np.linalg.norm(x - y, axis=1) ** p
+    if metric == "sphere":
+        return (2.0 * np.arctan2(np.linalg.norm(x - y, axis=1), np.linalg.norm(x + y, axis=1))) ** p
+    d = np.abs(x - y) % periods
+    return np.linalg.norm(np.minimum(d, periods - d), axis=1) ** p
+
+
 def chunked_certificate(res, x, y, a, b, metric="sqeuclidean", rtol=1e-9, chunk=400, **kw):
     """Primal feasibility, dual feasibility over all pairs, slackness and zero gap."""
     n, m = len(a), len(b)
@@ -24,21 +36,29 @@ def chunked_certificate(res, x, y, a, b, metric="sqeuclidean", rtol=1e-9, chunk=
     yy = (y ** 2).sum(1)
     for lo in range(0, n, chunk):
         hi = min(n, lo + chunk)
-        if metric == "sqeuclidean":  # expanded with BLAS; its rounding is far below rtol
-            C = np.maximum((x[lo:hi] ** 2).sum(1)[:, None] + yy[None, :] - 2.0 * x[lo:hi] @ y.T, 0.0)
+        scale = np.abs(res.u[lo:hi, None]) + np.abs(res.v[None, :])
+        if metric == "sqeuclidean":
+            # Expanded with BLAS: its rounding is relative to the expanded terms |x|^2 + |y|^2.
+            expanded = (x[lo:hi] ** 2).sum(1)[:, None] + yy[None, :]
+            C = np.maximum(expanded - 2.0 * x[lo:hi] @ y.T, 0.0)
+            scale = scale + expanded
         else:
             C = tr.cost_matrix(x[lo:hi], y, metric=metric, **kw)
-        scale = np.abs(C) + np.abs(res.u[lo:hi, None]) + np.abs(res.v[None, :]) + 1e-4 * np.abs(C).max()
+        scale = scale + np.abs(C)
         slack = (C - res.u[lo:hi, None] - res.v[None, :]) / scale
         worst = min(worst, float(slack.min()))
     assert worst >= -rtol, f"dual infeasible: scaled slack {worst:.3g}"
-    c_plan = np.array([tr.cost_matrix(x[[i]], y[[j]], metric=metric, **kw)[0, 0]
-                       for i, j in zip(res.source[:2000], res.target[:2000])])
-    s = c_plan - res.u[res.source[:2000]] - res.v[res.target[:2000]]
-    assert np.all(np.abs(s) <= rtol * (np.abs(c_plan) + np.abs(res.u[res.source[:2000]]) +
-                                       np.abs(res.v[res.target[:2000]]) + 1e-300))
+    # Complementary slackness on every plan entry, and the cost recomputed from the plan
+    # (not the solver's own figure) equal to the dual objective.
+    i, j = res.source, res.target
+    c_plan = pair_costs(x[i], y[j], metric, **kw)
+    s_plan = c_plan - res.u[i] - res.v[j]
+    assert np.all(np.abs(s_plan) <= rtol * (np.abs(c_plan) + np.abs(res.u[i]) + np.abs(res.v[j]))), \
+        f"slackness fails on {int(np.sum(np.abs(s_plan) > rtol * np.abs(c_plan)))} of {len(i)} plan entries"
+    primal = float(np.sum(res.mass * c_plan))
+    assert abs(primal - res.cost) <= 1e-12 * abs(primal)
     dual = float(a @ res.u + b @ res.v)
-    assert abs(res.cost - dual) <= 1e-9 * abs(res.cost) + 1e-300, f"duality gap {res.cost - dual}"
+    assert abs(primal - dual) <= 1e-9 * abs(primal) + 1e-300, f"duality gap {primal - dual}"
 
 
 def test_20k_uniform_assignment_certified(rng):

@@ -100,11 +100,35 @@ def _regions_to_lights(regions, energy_rgb, weight, dirs, omega, channel):
 
 
 def extract_lights(image, count=defaults.LIGHT_COUNT, mode="luminance", *, name="environment map", progress=None, cancel=None):
-    """Split a map into directional lights carrying all of its energy.
+    """Split a map into directional lights carrying all of its energy (median cut with
+    exact per-region energies).
 
-    mode='luminance': ``count`` lights balanced by luminance, each with its region's colour.
-    mode='per_channel' (the paper): R, G and B are split separately, ``count`` pure-colour
-    lights per channel (3 * count lights in all).
+    Parameters
+    ----------
+    image : array_like, shape (H, W, 3)
+        An equirectangular map, 2:1, top row first (as :func:`load` returns it). NaN,
+        infinite and negative pixels are set to 0.
+    count : int
+        Lights (per channel in 'per_channel' mode), 1 to 100000.
+    mode : {'luminance', 'per_channel'}
+        'luminance': ``count`` lights balanced by luminance, each with its region's colour.
+        'per_channel' (the paper): R, G and B split separately into pure-colour lights.
+    name : str
+        What error messages call the map (its file name).
+    progress, cancel
+        As for :func:`transport.solve`.
+
+    Returns
+    -------
+    Lights
+        ``directions`` (k, 3) unit vectors towards each light, ``rgb_power`` (k, 3) its
+        irradiance in W/m^2 per channel (the sum is the map's energy exactly), ``angle``
+        (k,) the angular diameter of its region, ``channel`` (k,) -1 or 0/1/2.
+
+    Raises
+    ------
+    EnvmapError
+        A map that is not 2:1 RGB, is black, or a bad count or mode.
     """
     if mode not in ("luminance", "per_channel"):
         raise EnvmapError(f"mode must be 'luminance' or 'per_channel', got {mode!r}")

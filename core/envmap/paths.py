@@ -64,9 +64,25 @@ def strength_and_color(rgb_power, channel):
 
 
 def interpolate_lights(lights_a, lights_b, *, p=2, max_seconds=None, progress=None, cancel=None):
-    """Pair two light sets by optimal transport on the sphere (geodesic^p cost, strength as
-    mass) and return LightPaths with ``at(t)`` for t in [0, 1]. ``max_seconds`` bounds each
-    solve (transport.SolverLimitReached past it)."""
+    """Pair two light sets by optimal transport on the sphere and let each pair travel.
+
+    Parameters
+    ----------
+    lights_a, lights_b : Lights
+        Split in the same mode (:func:`extract_lights`).
+    p : float
+        Cost exponent: geodesic distance^p between directions (2: the paper's choice).
+    max_seconds : float, optional
+        Bound on each solve (``transport.SolverLimitReached`` past it).
+    progress, cancel
+        As for :func:`transport.solve`.
+
+    Returns
+    -------
+    LightPaths
+        ``at(t)`` for t in [0, 1]: every pair on its great circle at constant speed, its
+        RGB power linear in t, so the total power is (1 - t) E_a + t E_b per channel.
+    """
     return interpolate_sequence([lights_a, lights_b], p=p, max_seconds=max_seconds, progress=progress, cancel=cancel)
 
 
