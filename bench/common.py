@@ -1,7 +1,10 @@
-"""Benchmark helpers: peak-RSS sampling inside this process, timing, JSON output."""
+"""Benchmark helpers: peak-RSS sampling inside this process, repeated timing, the versions
+and thread counts a result was measured with, and results files per environment."""
 import json
 import os
 import platform
+import statistics
+import sys
 import threading
 import time
 
@@ -34,16 +37,42 @@ def measure(fn, *args, **kwargs):
     return out, elapsed, (peak[0] - base) / 2**20
 
 
-def machine():
-    return {"machine": platform.machine(), "cpus": os.cpu_count(), "python": platform.python_version(),
+def repeat(fn, times):
+    """Run fn `times` times: (last result, {"min", "median", "runs"} seconds)."""
+    secs, out = [], None
+    for _ in range(times):
+        t0 = time.perf_counter()
+        out = fn()
+        secs.append(time.perf_counter() - t0)
+    return out, {"min": min(secs), "median": statistics.median(secs), "runs": times}
+
+
+def environment():
+    """Machine, interpreter and library versions: what a results file was measured with."""
+    info = {"machine": platform.machine(), "cpus": os.cpu_count(), "python": platform.python_version(),
             "date": time.strftime("%Y-%m-%d %H:%M")}
+    for name in ("numpy", "scipy", "ot", "bpy"):
+        module = sys.modules.get(name)
+        if module is not None:
+            info[name if name != "ot" else "POT"] = getattr(module, "__version__", None) or \
+                getattr(getattr(module, "app", None), "version_string", "?")
+    return info
+
+
+def env_tag():
+    """Results files are per environment: py311 (bpy 4.5) and py313 (bpy 5.3)."""
+    return f"py{sys.version_info[0]}{sys.version_info[1]}"
+
+
+RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 
 
 def write_json(name, payload, quiet=False):
-    here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
-    os.makedirs(here, exist_ok=True)
-    path = os.path.join(here, name)
+    """bench/results/<name>-<env>.json"""
+    os.makedirs(RESULTS, exist_ok=True)
+    path = os.path.join(RESULTS, f"{name}-{env_tag()}.json")
     with open(path, "w") as fh:
-        json.dump(payload, fh, indent=1)
+        json.dump({"environment": environment(), **payload}, fh, indent=1)
     if not quiet:
         print(f"wrote {path}")
+    return path

@@ -12,7 +12,7 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from common import machine, write_json  # noqa: E402  (bench/common, before example_scenes/ is on the path)
+from common import write_json  # noqa: E402  (bench/common, before example_scenes/ is on the path)
 
 sys.path.append(os.path.join(HERE, "..", "example_scenes"))
 from figures import TIMES, figure7_inputs, grid_points  # noqa: E402
@@ -39,7 +39,7 @@ def main(size=140):
         rows.append({"example": name, "fit_seconds": fit_s, "fit_residual": fit.residual,
                      "pipeline_seconds": total, "evaluate_seconds": ev, "particles": count})
         print(f"{name:<12} | {fit_s:6.2f} {100 * fit.residual:8.3f} | {total:10.2f} {ev:15.2f} | {count}", flush=True)
-    write_json("interpolate.json", {"machine": machine(), "size": size, "rows": rows})
+    write_json("interpolate", {"size": size, "runs": 1, "rows": rows})
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ import time
 import bpy
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from common import machine, write_json  # noqa: E402
+from common import write_json  # noqa: E402
 
 
 def main():
@@ -73,7 +73,7 @@ def main():
     world.node_tree.links.new(tex.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
     scene.world = world
     time_render("map as world light")
-    write_json("render_lamps.json", {"machine": machine(), "size": args.size, "samples": args.samples, "rows": rows})
+    write_json("render_lamps", {"size": args.size, "samples": args.samples, "runs": 1, "rows": rows})
 
 
 if __name__ == "__main__":

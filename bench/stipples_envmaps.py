@@ -15,7 +15,11 @@ import bpy
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from common import machine, write_json  # noqa: E402
+from common import repeat, write_json  # noqa: E402
+
+
+# 0.044 % measured on sunrise.exr with 300 lights (tests/test_envmap.py): 3x that fails the bench.
+IRRADIANCE_BOUND = 0.0015
 
 
 def image(n=1024):
@@ -25,12 +29,10 @@ def image(n=1024):
     return img
 
 
-def timed(rows, label, fn, unit="s"):
-    t0 = time.perf_counter()
-    out = fn()
-    secs = time.perf_counter() - t0
-    rows.append({"step": label, "seconds": secs})
-    print(f"{label:<52} {secs * (1000 if unit == 'ms' else 1):9.3f} {unit}", flush=True)
+def timed(rows, label, fn, runs=3, **extra):
+    out, times = repeat(fn, runs)
+    rows.append({"step": label, **times, **extra})
+    print(f"{label:<56} min {times['min']:8.3f} s, median {times['median']:8.3f} s ({runs} runs)", flush=True)
     return out
 
 
@@ -41,12 +43,14 @@ def main():
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     di.register()
-    rows = []
+    rows, failures = [], []
     rng = np.random.default_rng(0)
     a, b = rng.random((100000, 2)) * 1024, rng.random((100000, 2)) * 1024
     scene = bpy.context.scene
     timed(rows, "key a 100k-point warp (object + shape keys + keys)",
           lambda: blender_stipples.build(scene, "bench", "Bench Warp", a, (1024, 1024), 1.0, b, (1, 101)))
+    if "Bench Warp" not in bpy.data.objects:  # reruns keep the name: the last build stays
+        raise SystemExit("the benchmark warp was not built")
     ob = bpy.data.objects["Bench Warp"]
     scene.frame_set(1)
     ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
@@ -56,24 +60,36 @@ def main():
         scene.frame_set(frame)
         ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.vertices[0].co
         per_frame.append(time.perf_counter() - t0)
-    label = "evaluate one frame of the 100k warp (median of 12)"
-    rows.append({"step": label, "seconds": float(np.median(per_frame)), "max_seconds": float(np.max(per_frame))})
-    print(f"{label:<52} {1000 * np.median(per_frame):9.3f} ms (max {1000 * np.max(per_frame):.3f} ms)")
+    label = "evaluate one frame of the 100k warp"
+    rows.append({"step": label, "min": float(np.min(per_frame)), "median": float(np.median(per_frame)),
+                 "max": float(np.max(per_frame)), "runs": len(per_frame)})
+    print(f"{label:<56} median {1000 * np.median(per_frame):.3f} ms (max {1000 * np.max(per_frame):.3f} ms, 12 frames)")
     img = image()
     pts = timed(rows, "1024^2 image -> 20k stipples (30 Lloyd iterations)", lambda: stipple.stipple(img, 20000, iterations=30))
     other = stipple.stipple(img[::-1, ::-1], 20000, iterations=30, seed=1)
-    perm = timed(rows, "pair 20k stipples (exact assignment)", lambda: stipple.pair(pts, other))
+    perm = timed(rows, "pair 20k stipples (exact assignment)", lambda: stipple.pair(pts, other), runs=2)
     sep, hits = stipple.min_separation(pts, other[perm], radius=0.01)
+    rows[-1].update(min_separation_px=sep, collisions=hits)
     print(f"  minimum separation {sep:.3g} px, {hits} collisions below 0.01 px")
+    if hits or not sep > 0:
+        failures.append(f"the optimal 20k warp has {hits} collisions (separation {sep})")
     world = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
     sunrise = envmap.load(os.path.join(world, "sunrise.exr"))
-    timed(rows, f"{sunrise.shape[1]}x{sunrise.shape[0]} map -> 300 lights", lambda: envmap.extract_lights(sunrise, 300))
+    lights = timed(rows, f"{sunrise.shape[1]}x{sunrise.shape[0]} map -> 300 lights", lambda: envmap.extract_lights(sunrise, 300))
+    err = envmap.irradiance_error(sunrise, lights)
+    rows[-1]["irradiance_error"] = err
+    print(f"  irradiance error of the 300 lights: {100 * err:.3f} % RMS")
+    if err > IRRADIANCE_BOUND:
+        failures.append(f"irradiance error {100 * err:.3f} % above {100 * IRRADIANCE_BOUND:.2f} %")
     for name, frame in (("sunrise.exr", 1), ("sunset.exr", 100)):
         bpy.ops.di.list_add(target="MAPS", filepath=os.path.join(world, name), frame=frame)
     timed(rows, "two maps -> 300 keyed lamps (operator, incl. loading)",
           lambda: bpy.ops.di.animate_envmaps(count=300))
-    write_json("stipples_envmaps.json", {"machine": machine(), "rows": rows})
+    write_json("stipples_envmaps", {"rows": rows, "failures": failures})
     di.unregister()
+    if failures:
+        print("FAILED:\n  " + "\n  ".join(failures))
+        sys.exit(1)
 
 
 if __name__ == "__main__":

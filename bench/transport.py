@@ -5,9 +5,12 @@
 POT ot.emd (dense, numItermax high enough to reach the optimum; its cost matrix counts in
 its memory since it needs one) and POT ot.emd2_lazy (costs from coordinates) are run on
 the same inputs, alternating with ours, up to the sizes where they fit in memory and
-finish in minutes (--pot-max, --lazy-max). Every one of our results is certified over all
-pairs by the solver (it returns only then); the cost agreement with POT is printed. Prints
-seconds, peak MB, pivots, and the fitted scaling exponent t ~ n^k per problem and solver.
+finish in minutes (--pot-max, --lazy-max). POT's network simplex runs on one thread; ours
+is timed on 1 thread (the like-for-like column) and on 2 threads (this machine's cores,
+its pricing passes are parallel), min and median of --repeats runs. Every one of our
+results is certified over all pairs by the solver (it returns only then) and checked again
+here independently; a violated certificate fails the run (exit status 1). Prints seconds,
+peak MB, pivots, and the fitted scaling exponent t ~ n^k per problem and solver.
 
 Peak memory is the RSS growth sampled in this process; glibc's adaptive mmap threshold
 would let one solver reuse pages another freed, so the script runs with a fixed threshold
@@ -18,7 +21,8 @@ import gc
 import os
 import sys
 
-if os.environ.get("MALLOC_MMAP_THRESHOLD_") is None:  # see the docstring; must be set before start
+if __name__ == "__main__" and os.environ.get("MALLOC_MMAP_THRESHOLD_") is None:
+    # See the docstring; glibc reads it at start, so the script restarts itself with it.
     os.environ["MALLOC_MMAP_THRESHOLD_"] = "131072"
     os.execv(sys.executable, [sys.executable] + sys.argv)
 
@@ -26,7 +30,7 @@ import numpy as np
 import ot
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from common import machine, measure, write_json  # noqa: E402
+from common import measure, repeat, write_json  # noqa: E402
 
 from displacement_interpolation.core import transport as tr  # noqa: E402
 
@@ -56,29 +60,43 @@ def problem(kind, n, rng):
     return x, y, a, b
 
 
-def run_ours(kind, x, y, a, b):
+def run_ours(kind, x, y, a, b, threads):
     metric = "sphere" if kind == "sphere" else "sqeuclidean"
-    res = tr.solve(a, b, x, y, metric=metric)
-    LAST["ours"] = res
-    return res.cost, res.iterations
+    return tr.solve(a, b, x, y, metric=metric, threads=threads)
 
 
-LAST = {}
+def plan_costs(kind, res, x, y):
+    """The cost of every plan entry, recomputed in numpy."""
+    xs, ys = x[res.source], y[res.target]
+    if kind == "sphere":
+        return (2.0 * np.arctan2(np.linalg.norm(xs - ys, axis=1), np.linalg.norm(xs + ys, axis=1))) ** 2
+    return ((xs - ys) ** 2).sum(1)
 
 
 def certify(kind, res, x, y, a, b, chunk=1000):
     """Independent check (scipy/numpy, not our solver) of the returned certificate.
 
-    Marginals, slackness on the plan, zero duality gap, and dual feasibility over all
-    pairs: for |x-y|^2, min_j |x_i - y_j|^2 - v_j >= u_i is a nearest-neighbour query in
-    power distance, answered with scipy's cKDTree over targets lifted by sqrt(max v - v_j);
-    for the sphere, a chunked scan of all pairs. Returns the worst violation relative to
-    |c| + |u| + |v| (<= 1e-9 passes)."""
+    Marginals; slackness on every plan entry; the cost recomputed from the plan and the
+    duality gap against it; dual feasibility over all pairs: for |x-y|^2,
+    min_j |x_i - y_j|^2 - v_j >= u_i is a nearest-neighbour query in power distance,
+    answered with scipy's cKDTree over targets lifted by sqrt(max v - v_j); for the sphere,
+    a chunked scan of all pairs. Returns (worst dual violation relative to |c| + |u| + |v|,
+    list of failures)."""
     from scipy.spatial import cKDTree
+    failures = []
     row = np.bincount(res.source, weights=res.mass, minlength=len(a))
     col = np.bincount(res.target, weights=res.mass, minlength=len(b))
-    assert np.abs(row - a).max() <= 1e-12 and np.abs(col - b).max() <= 1e-12, "marginals"
-    assert abs(res.cost - (a @ res.u + b @ res.v)) <= 1e-9 * res.cost, "duality gap"
+    if not (np.abs(row - a).max() <= 1e-12 and np.abs(col - b).max() <= 1e-12):
+        failures.append("marginals")
+    c_plan = plan_costs(kind, res, x, y)
+    primal = float(res.mass @ c_plan)
+    if abs(primal - res.cost) > 1e-12 * primal:
+        failures.append(f"reported cost {res.cost!r} is not the plan's {primal!r}")
+    if abs(primal - (a @ res.u + b @ res.v)) > 1e-9 * primal:
+        failures.append("duality gap")
+    on = c_plan - res.u[res.source] - res.v[res.target]
+    if not np.all(np.abs(on) <= 1e-9 * (c_plan + np.abs(res.u[res.source]) + np.abs(res.v[res.target]))):
+        failures.append(f"slackness on {int(np.sum(np.abs(on) > 1e-9 * c_plan))} plan entries")
     worst = 0.0
     if kind == "sphere":
         for lo in range(0, len(a), chunk):
@@ -89,17 +107,15 @@ def certify(kind, res, x, y, a, b, chunk=1000):
     else:
         top = res.v.max()
         lifted = np.c_[y, np.sqrt(top - res.v)]
-        d2, j = cKDTree(lifted).query(np.c_[x, np.zeros(len(x))], k=1)
+        _, j = cKDTree(lifted).query(np.c_[x, np.zeros(len(x))], k=1)
         c = ((x - y[j]) ** 2).sum(1)
         slack = (c - res.v[j]) - res.u  # min over j of c_ij - v_j - u_i, via the lifted query
+        # The query sums |x - y_j|^2 and max v - v_j: it rounds relative to max |v| too.
         scale = c + np.abs(res.u) + np.abs(res.v[j]) + np.abs(top) * 1e-3
         worst = float((slack / scale).min())
-    d = x[res.source] - y[res.target]
-    c_plan = (d * d).sum(1) if kind != "sphere" else tr.cost_matrix(x[res.source[:5000]], y[res.target[:5000]], metric="sphere").diagonal()
-    k = len(c_plan)
-    on = c_plan - res.u[res.source[:k]] - res.v[res.target[:k]]
-    assert np.all(np.abs(on) <= 1e-9 * (c_plan + np.abs(res.u[res.source[:k]]) + np.abs(res.v[res.target[:k]]) + 1e-12)), "slackness"
-    return worst
+    if worst < -1e-9:
+        failures.append(f"dual infeasible by {worst:.3g} (relative)")
+    return worst, failures
 
 
 def run_pot_dense(kind, x, y, a, b):
@@ -129,19 +145,24 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", type=int, nargs="+", default=[8000, 16000, 32000, 64000, 100000])
     ap.add_argument("--kinds", nargs="+", default=["uniform 2D", "random masses", "ring->blobs", "n!=m", "sphere"])
-    ap.add_argument("--pot-max", type=int, default=16000, help="largest n for POT ot.emd (dense: ~41 B per arc)")
+    ap.add_argument("--pot-max", type=int, default=8000, help="largest n for POT ot.emd (dense: ~41 B per arc)")
+    ap.add_argument("--pot-max-for", nargs="*", default=["uniform 2D=16000"],
+                    help="per-problem caps for POT ot.emd (kind=n)")
     ap.add_argument("--lazy-max", type=int, default=8000, help="largest n for POT emd2_lazy")
-    ap.add_argument("--ours-max", nargs="*", default=["random masses=32000", "sphere=32000"],
+    ap.add_argument("--ours-max", nargs="*", default=["random masses=32000", "sphere=32000", "ring->blobs=32000",
+                                                      "n!=m=32000"],
                     help="per-problem size caps for our solver (kind=n)")
+    ap.add_argument("--repeats", type=int, default=2, help="runs of ours per size up to 16k (1 above)")
     ap.add_argument("--quick", action="store_true", help="sizes 1000 2000 4000 only")
-    ap.add_argument("--out", default="transport.json")
+    ap.add_argument("--out", default="transport")
     args = ap.parse_args()
     if args.quick:
         args.sizes = [1000, 2000, 4000]
     caps = {k: int(v) for k, v in (item.rsplit("=", 1) for item in args.ours_max)}
-    rows = []
-    print(f"{'problem':<14}{'n':>7} | {'ours s':>8}{'MB':>7}{'pivots':>9}{'cert':>9} | {'POT emd s':>10}{'MB':>8}"
-          f"{'x':>7}{'mem x':>7} | {'lazy s':>8}{'MB':>7}{'x':>7} | cost rel diff")
+    caps_pot = {k: int(v) for k, v in (item.rsplit("=", 1) for item in args.pot_max_for)}
+    rows, broken = [], []
+    print(f"{'problem':<14}{'n':>7} | {'ours 1t s':>9}{'2t s':>7}{'MB':>7}{'pivots':>9}{'cert':>9} | {'POT emd s':>10}{'MB':>8}"
+          f"{'x 1t':>7}{'mem x':>7} | {'lazy s':>8}{'MB':>7}{'x 1t':>7} | cost rel diff")
     nan = float("nan")
     for kind in args.kinds:
         for n in args.sizes:
@@ -150,17 +171,24 @@ def main():
             rng = np.random.default_rng(n)
             x, y, a, b = problem(kind, n, rng)
             row = {"problem": kind, "n": n, "m": len(b)}
-            solvers = [("ours", run_ours)]
-            if n <= args.pot_max:
+            for threads in (1, 2):
+                gc.collect()
+                runs = args.repeats if n <= 16000 else 1
+                (res, times), _, mb = measure(lambda: repeat(lambda: run_ours(kind, x, y, a, b, threads), runs))
+                worst, failures = certify(kind, res, x, y, a, b)
+                row[f"ours_{threads}t"] = {**times, "peak_mb": mb, "cost": float(plan_costs(kind, res, x, y) @ res.mass),
+                                           "pivots": res.iterations, "certificate_worst": worst, "failures": failures}
+                broken += [f"{kind} {n} ({threads} thread): {f}" for f in failures]
+            row["ours"] = {**row["ours_1t"], "seconds": row["ours_1t"]["min"]}
+            solvers = []
+            if n <= caps_pot.get(kind, args.pot_max):
                 solvers.append(("pot_emd", run_pot_dense))
             if n <= args.lazy_max and kind != "sphere":
                 solvers.append(("pot_lazy", run_pot_lazy))
             for name, fn in solvers:
                 gc.collect()
                 (cost, pivots), secs, mb = measure(fn, kind, x, y, a, b)
-                row[name] = {"seconds": secs, "peak_mb": mb, "cost": cost, "pivots": pivots}
-                if name == "ours":
-                    row["ours"]["certificate_worst"] = certify(kind, LAST.pop("ours"), x, y, a, b)
+                row[name] = {"seconds": secs, "runs": 1, "peak_mb": mb, "cost": cost, "pivots": pivots}
             ours = row["ours"]
             for name, tag in (("pot_emd", "emd"), ("pot_lazy", "lazy")):
                 other = row.get(name)
@@ -176,20 +204,23 @@ def main():
             lz = (f"{lazy['seconds']:8.2f}{lazy['peak_mb']:7.0f}{row['speedup_vs_lazy']:7.1f}"
                   if lazy and lazy["cost"] is not None else f"{'–':>8}{'':>7}{'':>7}")
             diff = max(row.get("cost_rel_diff_emd", 0.0), row.get("cost_rel_diff_lazy", 0.0)) if (dense or lazy) else nan
-            print(f"{kind:<14}{n:>7} | {ours['seconds']:8.2f}{ours['peak_mb']:7.1f}{ours['pivots']:9d}"
-                  f"{ours['certificate_worst']:9.0e} | "
+            print(f"{kind:<14}{n:>7} | {ours['seconds']:9.2f}{row['ours_2t']['min']:7.2f}{ours['peak_mb']:7.1f}"
+                  f"{ours['pivots']:9d}{min(ours['certificate_worst'], row['ours_2t']['certificate_worst']):9.0e} | "
                   f"{dz} | {lz} | {diff:.1e}", flush=True)
-            write_json(args.out, {"machine": machine(), "rows": rows}, quiet=True)  # keep partial runs
+            write_json(args.out, {"rows": rows, "certificate_failures": broken}, quiet=True)  # keep partial runs
     exponents = {}
     for kind in args.kinds:
-        for name in ("ours", "pot_emd", "pot_lazy"):
-            pts = [(r["n"], r[name]["seconds"]) for r in rows if r["problem"] == kind and name in r]
+        for name in ("ours_1t", "ours_2t", "pot_emd", "pot_lazy"):
+            pts = [(r["n"], r[name].get("min", r[name].get("seconds"))) for r in rows if r["problem"] == kind and name in r]
             if len(pts) >= 2:
                 exponents[f"{kind} / {name}"] = fit_exponent(*zip(*pts))
     print("scaling exponent k in t ~ n^k:")
     for key, k in exponents.items():
         print(f"  {key:<28} {k:5.2f}")
-    write_json(args.out, {"machine": machine(), "rows": rows, "exponents": exponents})
+    write_json(args.out, {"rows": rows, "exponents": exponents, "certificate_failures": broken})
+    if broken:
+        print("CERTIFICATE VIOLATED:\n  " + "\n  ".join(broken))
+        sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -100,7 +100,8 @@ def test_lamps_render_like_the_map(tmp_path):
     scene.frame_set(1)
     # Reference: the sunrise map itself lights the scene.
     ref_world = bpy.data.worlds.new("Reference")
-    ref_world.use_nodes = True
+    if bpy.app.version < (5, 0, 0):
+        ref_world.use_nodes = True
     nt = ref_world.node_tree
     tex = nt.nodes.new("ShaderNodeTexEnvironment")
     tex.image = bpy.data.images.load(MAPS[0], check_existing=True)

@@ -70,7 +70,8 @@ def test_rendered_frame_shows_dots(images, tmp_path):
     scene.collection.objects.link(cam)
     scene.camera = cam
     world = bpy.data.worlds.new("W")
-    world.use_nodes = True
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (1, 1, 1, 1)
     world.node_tree.nodes["Background"].inputs["Strength"].default_value = 2.0
     scene.world = world

@@ -29,11 +29,12 @@ def angle_deg(a, b):
     return math.degrees(math.atan2(np.linalg.norm(np.cross(a, b)), float(a @ b)))
 
 
-def test_baked_sky_sun_is_found_within_one_degree(tmp_path):
+def test_baked_sky_sun_is_found(tmp_path):
     for k, (el, rot) in enumerate([(30, 40), (12, -100), (55, 170)]):
         truth = sun_direction(math.radians(el), math.radians(rot))
         lights = em.extract_lights(bake_sky(truth, tmp_path / f"s{k}.exr"), 64)
-        assert angle_deg(dominant(lights), truth) < 1.0
+        # Measured 0.01-0.06 degrees on bpy 4.5 and 5.3 (a 4-degree sun on a 256 x 128 bake).
+        assert angle_deg(dominant(lights), truth) < 0.2
 
 
 def test_interpolated_sun_matches_a_held_out_sky(tmp_path):
@@ -45,4 +46,4 @@ def test_interpolated_sun_matches_a_held_out_sky(tmp_path):
     keys = [em.extract_lights(bake_sky(d, tmp_path / f"k{k}.exr"), 64) for k, d in enumerate((d0, d1))]
     truth = dominant(em.extract_lights(bake_sky(held_out, tmp_path / "mid.exr"), 64))
     mid = em.interpolate_lights(*keys).at(0.5)
-    assert angle_deg(dominant(mid), truth) <= 2.0
+    assert angle_deg(dominant(mid), truth) <= 0.18  # measured 0.055 (bpy 4.5) and 0.059 degrees (5.3)

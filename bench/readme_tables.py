@@ -1,0 +1,159 @@
+"""Rewrite README.md's benchmark tables from bench/results/*.json (run by make bench), so
+every figure there has a results file and a command behind it.
+
+    python bench/readme_tables.py [--check]      (--check: fail if README is out of date)
+
+A table sits between <!-- bench:NAME --> and <!-- /bench:NAME --> in README.md.
+"""
+import json
+import os
+import re
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+README = os.path.join(HERE, "..", "README.md")
+ENVS = {"py311": "bpy 4.5 / Python 3.11", "py313": "bpy 5.3 / Python 3.13"}
+
+
+def load(name, env):
+    path = os.path.join(HERE, "results", f"{name}-{env}.json")
+    if not os.path.isfile(path):
+        return None
+    with open(path) as fh:
+        return json.load(fh)
+
+
+def sec(v, digits=2):
+    return "–" if v is None else f"{v:.{digits}f}"
+
+
+def ratio(v):
+    return "–" if v is None else (f"{v:.0f}×" if v >= 10 else f"{v:.1f}×")
+
+
+def num(v):
+    return f"{v:,}".replace(",", " ")
+
+
+def provenance(data, name):
+    env = data["environment"]
+    libs = ", ".join(f"{k} {env[k]}" for k in ("numpy", "scipy", "POT", "bpy") if env.get(k))
+    return f"`bench/results/{name}` ({env['date']}, {env['cpus']} CPUs, Python {env['python']}, {libs})"
+
+
+def transport_table():
+    data = load("transport", "py311")
+    if data is None:
+        return "(no results yet: run `make bench`)"
+    other = load("transport", "py313")
+    other_rows = {(r["problem"], r["n"]): r for r in (other or {}).get("rows", [])}
+    lines = ["| problem | n | ours 1 thread s | ours 2 threads s | runs | ours MB | pivots | cert | POT `emd` s "
+             "| POT MB | speed-up (1 thread) | mem ratio | POT lazy s | speed-up | cost rel. diff | 3.13: 1 / 2 threads s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        o1, o2 = r["ours_1t"], r["ours_2t"]
+        dense, lazy = r.get("pot_emd"), r.get("pot_lazy")
+        sp_dense = dense["seconds"] / o1["min"] if dense else None
+        sp_lazy = lazy["seconds"] / o1["min"] if lazy and lazy.get("cost") is not None else None
+        mem = dense["peak_mb"] / max(o1["peak_mb"], 1e-9) if dense else None
+        diffs = [r.get(k) for k in ("cost_rel_diff_emd", "cost_rel_diff_lazy") if r.get(k) is not None]
+        cert = min(o1["certificate_worst"], o2["certificate_worst"])
+        o = other_rows.get((r["problem"], r["n"]))
+        py313 = f"{sec(o['ours_1t']['min'])} / {sec(o['ours_2t']['min'])}" if o else "–"
+        runs = o1["runs"] if o1["runs"] == 1 else f"{o1['runs']} (median {sec(o1['median'])})"
+        lines.append(f"| {r['problem']} | {num(r['n'])} | {sec(o1['min'])} | {sec(o2['min'])} | {runs} | "
+                     f"{o1['peak_mb']:.0f} | {num(o1['pivots'])} | {cert:.0e} | {sec(dense and dense['seconds'])} | "
+                     f"{'–' if not dense else f'{dense['peak_mb']:.0f}'} | {ratio(sp_dense)} | {ratio(mem)} | "
+                     f"{sec(lazy and lazy['seconds'])} | {ratio(sp_lazy)} | "
+                     f"{'–' if not diffs else f'{max(diffs):.0e}'} | {py313} |")
+    exps = data.get("exponents", {})
+    exp_text = "; ".join(f"{k.replace(' / ', ': ')} n^{v:.2f}" for k, v in exps.items())
+    failures = data.get("certificate_failures") or []
+    return "\n".join(lines) + (f"\n\nScaling (least squares on log t against log n): {exp_text}." if exp_text else "") + \
+        f"\n\nFrom {provenance(data, 'transport-py311.json')}" + \
+        (f" and `transport-py313.json` ({other['environment']['date']})" if other else "") + \
+        (". Certificate failures: " + "; ".join(failures) if failures else
+         ". Every result of ours passed the independent certificate check.")
+
+
+def interpolate_table():
+    runs = {env: load("interpolate", env) for env in ENVS}
+    base = runs["py311"] or runs["py313"]
+    if base is None:
+        return "(no results yet: run `make bench`)"
+    lines = ["| example | fit s | residual | pipeline s (3.11 / 3.13) | of which 5 frames s | particles |",
+             "|---|---|---|---|---|---|"]
+    other = {r["example"]: r for r in (runs["py313"] or {}).get("rows", [])}
+    for r in base["rows"]:
+        o = other.get(r["example"])
+        lines.append(f"| {r['example']} | {sec(r['fit_seconds'])} | {100 * r['fit_residual']:.3f} % | "
+                     f"{sec(r['pipeline_seconds'])} / {sec(o and o['pipeline_seconds'])} | "
+                     f"{sec(r['evaluate_seconds'])} | {num(r['particles'])} |")
+    return "\n".join(lines) + f"\n\nOne run each, from {provenance(base, 'interpolate-py311.json')}."
+
+
+def render_table():
+    runs = {env: load("render_lamps", env) for env in ENVS}
+    if not any(runs.values()):
+        return "(no results yet: run `make bench`)"
+    keyed = {env: {(r["lighting"], r["light_tree"]): r["seconds"] for r in d["rows"]} for env, d in runs.items() if d}
+    labels = list(dict.fromkeys(r["lighting"] for d in runs.values() if d for r in d["rows"]))
+    head = " | ".join(f"{ENVS[e]}: tree on / off" for e in keyed)
+    lines = [f"| lighting | {head} |", "|---|" + "---|" * len(keyed)]
+    for label in labels:
+        cells = " | ".join(f"{sec(k.get((label, True)))} / {sec(k.get((label, False)))}" for k in keyed.values())
+        lines.append(f"| {label} | {cells} |")
+    d = next(v for v in runs.values() if v)
+    return "\n".join(lines) + f"\n\nSeconds per frame, {d['size']}, {d['samples']} spp, one run each, from " + \
+        provenance(d, "render_lamps-<env>.json") + "."
+
+
+def stipple_table():
+    runs = {env: load("stipples_envmaps", env) for env in ENVS}
+    if not any(runs.values()):
+        return "(no results yet: run `make bench`)"
+    steps = list(dict.fromkeys(r["step"] for d in runs.values() if d for r in d["rows"]))
+    by = {env: {r["step"]: r for r in d["rows"]} for env, d in runs.items() if d}
+    lines = ["| step | " + " | ".join(ENVS[e] for e in by) + " |", "|---|" + "---|" * len(by)]
+
+    def cell(r):
+        if r is None:
+            return "–"
+        ms = r["median"] < 0.1
+        v = (lambda t: f"{1000 * t:.2f} ms") if ms else (lambda t: f"{t:.2f} s")
+        extra = ""
+        if "irradiance_error" in r:
+            extra = f"; irradiance error {100 * r['irradiance_error']:.3f} %"
+        if "min_separation_px" in r:
+            extra = f"; min. separation {r['min_separation_px']:.2f} px, {r['collisions']} collisions"
+        return f"{v(r['median'])} (min {v(r['min'])}, {r['runs']} runs){extra}"
+
+    for step in steps:
+        lines.append(f"| {step} | " + " | ".join(cell(b.get(step)) for b in by.values()) + " |")
+    d = next(v for v in runs.values() if v)
+    return "\n".join(lines) + "\n\nMedian over the runs, from " + provenance(d, "stipples_envmaps-<env>.json") + "."
+
+
+TABLES = {"transport": transport_table, "interpolate": interpolate_table, "render": render_table,
+          "stipples": stipple_table}
+
+
+def main():
+    text = open(README).read()
+    new = text
+    for name, make in TABLES.items():
+        pattern = re.compile(rf"(<!-- bench:{name} -->\n)(?:.*?\n)?(<!-- /bench:{name} -->)", re.S)
+        if not pattern.search(new):
+            raise SystemExit(f"README.md has no <!-- bench:{name} --> ... <!-- /bench:{name} --> block")
+        new = pattern.sub(lambda m: m.group(1) + make() + "\n" + m.group(2), new)
+    if "--check" in sys.argv:
+        if new != text:
+            raise SystemExit("README.md's benchmark tables differ from bench/results (run bench/readme_tables.py)")
+        return
+    with open(README, "w") as fh:
+        fh.write(new)
+    print("README.md tables regenerated from bench/results")
+
+
+if __name__ == "__main__":
+    main()
