@@ -7,7 +7,7 @@ import numpy as np
 _c_double_p = ctypes.POINTER(ctypes.c_double)
 _c_int32_p = ctypes.POINTER(ctypes.c_int32)
 
-ABI_VERSION = 3
+ABI_VERSION = 4
 METRIC_CODES = {"dense": 0, "euclidean": 1, "sphere": 2, "torus": 3}
 STATUS_NAMES = {0: "optimal", 1: "iteration_limit", 2: "time_limit", 3: "cancelled",
                 -1: "input_error", -2: "out_of_memory", -3: "internal_error"}
@@ -30,6 +30,8 @@ class _Request(ctypes.Structure):
         ("threads", ctypes.c_int32), ("shortlist", ctypes.c_int32),
         ("tolerance", ctypes.c_double),
         ("guide", _c_double_p),
+        ("warm_source", _c_int32_p), ("warm_target", _c_int32_p), ("warm_mass", _c_double_p),
+        ("warm_count", ctypes.c_int64),
     ]
 
 
@@ -38,7 +40,7 @@ class _Result(ctypes.Structure):
         ("source", _c_int32_p), ("target", _c_int32_p), ("mass", _c_double_p),
         ("u", _c_double_p), ("v", _c_double_p),
         ("nnz", ctypes.c_int64), ("cost", ctypes.c_double),
-        ("iterations", ctypes.c_int64), ("rounds", ctypes.c_int64),
+        ("iterations", ctypes.c_int64), ("rounds", ctypes.c_int64), ("warm_started", ctypes.c_int32),
         ("error", ctypes.c_char_p), ("error_size", ctypes.c_int32),
     ]
 
@@ -117,7 +119,7 @@ class Control:
 
 
 def solve(a, b, metric, x, y, cost, periods, p, max_iterations, max_seconds, threads, shortlist,
-          tolerance, control, guide=None):
+          tolerance, control, guide=None, warm=None):
     """Run one native solve on validated, C-contiguous float64 arrays. Returns a dict."""
     lib = library()
     n, m = a.shape[0], b.shape[0]
@@ -129,13 +131,17 @@ def solve(a, b, metric, x, y, cost, periods, p, max_iterations, max_seconds, thr
     v = np.empty(m, np.float64)
     err = ctypes.create_string_buffer(512)
     dim = 0 if x is None else (x.shape[1] if x.ndim == 2 else 1)
+    ws, wt, wm = (None, None, None) if warm is None else (
+        np.ascontiguousarray(warm[0], np.int32), np.ascontiguousarray(warm[1], np.int32),
+        np.ascontiguousarray(warm[2], np.float64))
     req = _Request(
         n, m, _ptr(a, ctypes.c_double), _ptr(b, ctypes.c_double), METRIC_CODES[metric], dim,
         _ptr(x, ctypes.c_double), _ptr(y, ctypes.c_double), _ptr(cost, ctypes.c_double),
         _ptr(periods, ctypes.c_double), float(p), int(max_iterations), float(max_seconds),
-        int(threads), int(shortlist), float(tolerance), _ptr(guide, ctypes.c_double))
+        int(threads), int(shortlist), float(tolerance), _ptr(guide, ctypes.c_double),
+        _ptr(ws, ctypes.c_int32), _ptr(wt, ctypes.c_int32), _ptr(wm, ctypes.c_double), 0 if ws is None else len(ws))
     res = _Result(_ptr(source, ctypes.c_int32), _ptr(target, ctypes.c_int32), _ptr(mass, ctypes.c_double),
-                  _ptr(u, ctypes.c_double), _ptr(v, ctypes.c_double), 0, 0.0, 0, 0,
+                  _ptr(u, ctypes.c_double), _ptr(v, ctypes.c_double), 0, 0.0, 0, 0, 0,
                   ctypes.cast(err, ctypes.c_char_p), len(err))
     code = lib.di_solve(ctypes.byref(req), ctypes.byref(res), control._handle)
     if code < 0:
@@ -145,5 +151,5 @@ def solve(a, b, metric, x, y, cost, periods, p, max_iterations, max_seconds, thr
         "status": STATUS_NAMES[code],
         "source": source[:k].astype(np.intp), "target": target[:k].astype(np.intp), "mass": mass[:k].copy(),
         "u": u, "v": v, "cost": float(res.cost),
-        "iterations": int(res.iterations), "rounds": int(res.rounds),
+        "iterations": int(res.iterations), "rounds": int(res.rounds), "warm_started": bool(res.warm_started),
     }

@@ -32,6 +32,7 @@ class TransportResult:
     status: str             # always "optimal" for a returned result
     iterations: int         # simplex pivots
     rounds: int = 0         # full pricing passes (the last one certified optimality)
+    warm_started: bool = False  # the solve began from a refined coarse solution
 
     def dense_plan(self, n, m):
         plan = np.zeros((n, m))
@@ -139,7 +140,13 @@ def memory_estimate(n, m, dim):
 
 # Problems at least this large (both sides) first solve a clustered copy of themselves.
 MULTISCALE_MIN = 2000
-CLUSTER_SIZE = 8
+# Points per k-d cell of the clustered copy: cells of 1-2 points make the refined coarse
+# optimum close to the fine one (fewer pivots), at more levels of recursion. Assignments
+# (equal masses) gain less from the start and pay for the levels: cells of 2-4 points
+# (measured: uniform 100k 16 s with 2-4, 21 s with 1-2; random masses 32k 8 s with 1-2,
+# 9 s with 2-4, 15 s with 4-8).
+CLUSTER_SIZE = 2
+CLUSTER_SIZE_EQUAL_MASSES = 4
 
 
 def kd_clusters(pts, size=CLUSTER_SIZE):
@@ -162,17 +169,97 @@ def kd_clusters(pts, size=CLUSTER_SIZE):
     return labels
 
 
-def _coarse_guide(a, b, x, y, metric, p, periods, progress, cancel):
-    """Target heights for the first candidate lists from the optimum of a clustered problem.
+def _principal_axes(cell, pts, weight, cells):
+    """Per cell, the principal axis of the weighted points in it (unit vectors, (cells, d));
+    the first coordinate axis where a cell's points do not spread."""
+    d = pts.shape[1]
+    w = np.bincount(cell, weights=weight, minlength=cells)
+    mean = np.stack([np.bincount(cell, weights=weight * pts[:, k], minlength=cells) for k in range(d)], 1)
+    mean /= np.maximum(w, 1e-300)[:, None]
+    dev = pts - mean[cell]
+    cov = np.zeros((cells, d, d))
+    for k in range(d):
+        for l in range(k, d):
+            cov[:, k, l] = cov[:, l, k] = np.bincount(cell, weights=weight * dev[:, k] * dev[:, l], minlength=cells)
+    vals, vecs = np.linalg.eigh(cov)
+    axis = vecs[:, :, -1]
+    flat = vals[:, -1] <= 1e-300
+    axis[flat] = np.eye(d)[0]
+    return axis
 
-    Each side is grouped into k-d cells of ~8 points; the cells' transport problem is solved
-    exactly (itself multiscale when large), and each fine target gets minus its cell's dual,
-    extrapolated to first order for |x-y|^2 (grad v(y) = 2 (y - T^-1(y))). This only picks
-    candidates; the fine solve and its certificate are unchanged.
+
+def _north_west(cell_a, key_a, mass_a, cell_b, key_b, mass_b, cells):
+    """North-west corner rule in every cell at once: list A against list B, each in the
+    order of its key (1-D optimal for convex costs), B rescaled to A's total per cell.
+    Returns pieces (index into A, index into B, mass). The pieces of a cell form a
+    staircase, so they hold no cycle."""
+    tot = np.bincount(cell_a, weights=mass_a, minlength=cells)
+    tot_b = np.bincount(cell_b, weights=mass_b, minlength=cells)
+    mass_b = mass_b * (tot[cell_b] / np.where(tot_b[cell_b] > 0, tot_b[cell_b], 1.0))
+    ends = []
+    for cell, key, mass in ((cell_a, key_a, mass_a), (cell_b, key_b, mass_b)):
+        order = np.lexsort((key, cell))
+        c, m = cell[order], mass[order]
+        cum = np.cumsum(m)
+        first = np.r_[True, c[1:] != c[:-1]]
+        base = np.maximum.accumulate(np.where(first, cum - m, 0.0))
+        # Positions on one line: cell index + the fraction of its mass, so both lists end
+        # each cell exactly at cell + 1 and no piece straddles two cells.
+        frac = np.minimum((cum - base) / np.maximum(tot[c], 1e-300), 1.0)
+        last = np.r_[c[1:] != c[:-1], True]
+        frac[last] = 1.0
+        ends.append((order, c + frac))
+    (oa, ea), (ob, eb) = ends
+    bp = np.union1d(ea, eb)
+    piece_cell = np.ceil(bp).astype(np.intp) - 1          # a piece ending at bp lies in (c, c + 1]
+    lo = np.maximum(np.r_[-1.0, bp[:-1]], piece_cell)     # and starts no earlier than its cell
+    mid = 0.5 * (lo + bp)
+    ia = np.minimum(np.searchsorted(ea, mid), ea.size - 1)
+    ib = np.minimum(np.searchsorted(eb, mid), eb.size - 1)
+    mass = (bp - lo) * tot[np.clip(piece_cell, 0, cells - 1)]
+    keep = (mass > 0) & (piece_cell >= 0) & (piece_cell < cells)
+    return oa[ia[keep]], ob[ib[keep]], mass[keep]
+
+
+def _refine(x, a, lx, y, b, ly, coarse, emb_x, emb_y):
+    """A feasible fine plan with forest support, near the coarse optimum: each source cell
+    splits its sources' mass over its coarse arcs, and each target cell splits what arrives
+    over its targets, both by the north-west corner rule along the cell's principal axis."""
+    cells_x, cells_y = lx.max() + 1, ly.max() + 1
+    src, tgt, mass = coarse.source, coarse.target, coarse.mass
+    cy = np.stack([np.bincount(ly, weights=emb_y[:, k], minlength=cells_y) for k in range(emb_y.shape[1])], 1)
+    cy /= np.maximum(np.bincount(ly, minlength=cells_y), 1)[:, None]
+    # Stage 1, per source cell: its sources against its coarse arcs, ordered along the axis
+    # of the cells those arcs lead to.
+    axis = _principal_axes(src, cy[tgt], mass, cells_x)
+    s_idx, arc, amount = _north_west(lx, (emb_x * axis[lx]).sum(1), a, src, (cy[tgt] * axis[src]).sum(1), mass,
+                                     cells_x)
+    # Stage 2, per target cell: the pieces arriving there against its targets, ordered
+    # along the axis of where the pieces come from.
+    cell = tgt[arc]
+    axis = _principal_axes(cell, emb_x[s_idx], amount, cells_y)
+    p_idx, t_idx, flow = _north_west(cell, (emb_x[s_idx] * axis[cell]).sum(1), amount, ly,
+                                     (emb_y * axis[ly]).sum(1), b, cells_y)
+    # Rounding can split one (source, target) pair into two pieces: one arc each.
+    pair, where = np.unique(s_idx[p_idx].astype(np.int64) * y.shape[0] + t_idx, return_inverse=True)
+    return pair // y.shape[0], pair % y.shape[0], np.bincount(where, weights=flow)
+
+
+def _multiscale_start(a, b, x, y, metric, p, periods, progress, cancel):
+    """The start of a large solve from the optimum of a clustered copy of the problem.
+
+    Each side is grouped into k-d cells of 1-2 points; the cells' transport problem is
+    solved exactly (itself multiscale when large). Its plan, refined to the points
+    (``_refine``), is the warm-start basis of the fine solve; minus its target duals,
+    extrapolated to first order for |x-y|^2 (grad v(y) = 2 (y - T^-1(y))), choose each
+    source's first candidate arcs. This only starts the solve: the fine optimum and its
+    certificate over all pairs are the same. Returns (guide, warm arcs).
     """
+    cell_points = CLUSTER_SIZE_EQUAL_MASSES if (a == a[0]).all() and (b == b[0]).all() else CLUSTER_SIZE
+
     def cells(pts, w):
         emb = np.mod(pts, periods) if metric == "torus" else pts
-        labels = kd_clusters(emb)
+        labels = kd_clusters(emb, cell_points)
         count = labels.max() + 1
         mass = np.bincount(labels, weights=w, minlength=count)
         size = np.bincount(labels, minlength=count)
@@ -181,10 +268,10 @@ def _coarse_guide(a, b, x, y, metric, p, periods, progress, cancel):
         if metric == "sphere":
             norm = np.linalg.norm(centre, axis=1, keepdims=True)
             centre = np.where(norm > 1e-12, centre / np.maximum(norm, 1e-300), pts[np.unique(labels, return_index=True)[1]])
-        return labels, mass, centre
+        return labels, mass, centre, emb
 
-    lx, ma, cx = cells(x, a)
-    ly, mb, cy = cells(y, b)
+    lx, ma, cx, ex = cells(x, a)
+    ly, mb, cy, ey = cells(y, b)
     coarse = solve(ma, mb, cx, cy, metric=metric, p=p, periods=periods, mass_rtol=1.0,
                    progress=progress, cancel=cancel)
     guide = -coarse.v[ly]
@@ -195,12 +282,13 @@ def _coarse_guide(a, b, x, y, metric, p, periods, progress, cancel):
         pre = np.where(inflow[:, None] > 0, back / np.maximum(inflow, 1e-300)[:, None], cy)
         grad = 2.0 * (cy - pre)
         guide = guide - ((y - cy[ly]) * grad[ly]).sum(1)
-    return np.ascontiguousarray(guide)
+    warm = _refine(x, a, lx, y, b, ly, coarse, ex, ey)
+    return np.ascontiguousarray(guide), warm
 
 
 def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost=None,
           max_iterations=None, max_seconds=None, mass_rtol=1e-9, threads=0, shortlist=0,
-          tolerance=0.0, multiscale=True, progress=None, cancel=None):
+          tolerance=0.0, multiscale=True, warm=None, progress=None, cancel=None):
     """Exact optimal transport between masses ``a`` (at x) and ``b`` (at y).
 
     The plan is found by the bundled network simplex and returned only once a pricing pass
@@ -233,8 +321,11 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
         (0: 1e-14); for experiments.
     multiscale : bool
         For point problems of at least ``MULTISCALE_MIN`` points per side, first solve the
-        problem between k-d cells of ~8 points and let its duals choose the first candidate
-        arcs (faster when the optimal map is far from the identity; same optimum).
+        problem between k-d cells of 1-2 points; its plan refined to the points is the
+        starting basis and its duals choose the first candidate arcs (same optimum).
+    warm : (source, target, mass) arrays, optional
+        A feasible starting plan whose support is a forest (the solver rounds it to its
+        fixed point and starts cold when it cannot use it). Replaces the multiscale start.
     progress : callable, optional
         ``progress(stage, fraction, message)``, called about every 50 ms.
     cancel : object with ``is_set()``, optional
@@ -289,8 +380,8 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
         y_solve = y
 
     guide = None
-    if multiscale and c is None and min(a.shape[0], b.shape[0]) >= MULTISCALE_MIN and sa > 0 and sb > 0:
-        guide = _coarse_guide(a, b, x, y_solve, metric, p, periods_arr, progress, cancel)
+    if multiscale and c is None and warm is None and min(a.shape[0], b.shape[0]) >= MULTISCALE_MIN and sa > 0 and sb > 0:
+        guide, warm = _multiscale_start(a, b, x, y_solve, metric, p, periods_arr, progress, cancel)
 
     control = _native.Control()
     outcome = {}
@@ -298,7 +389,8 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
     def work():
         try:
             outcome["value"] = _native.solve(a, b, metric, x, y_solve, c, periods_arr, p, max_iterations or 0,
-                                             max_seconds or 0.0, threads, shortlist, tolerance, control, guide)
+                                             max_seconds or 0.0, threads, shortlist, tolerance, control, guide,
+                                             warm)
         except BaseException as exc:  # re-raised in the caller's thread
             outcome["error"] = exc
 
@@ -341,7 +433,7 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
         d = x[out["source"]] - y[out["target"]]
         total = float(np.sum(out["mass"] * (d * d).sum(1)))
     return TransportResult(out["source"], out["target"], out["mass"], total, u, v,
-                           status, out["iterations"], out["rounds"])
+                           status, out["iterations"], out["rounds"], out["warm_started"])
 
 
 def assign(x, y, *, metric="sqeuclidean", p=2, periods=None, **kwargs):

@@ -160,3 +160,34 @@ def test_euclidean_power_tree_pricing(p, rng):
     chunked_certificate(res, x, y, a, a, metric="euclidean", p=p)
     pot = ot.emd2(a, a, tr.cost_matrix(x, y, metric="euclidean", p=p), numItermax=10**8)
     assert abs(res.cost - pot) <= 1e-9 * pot
+
+
+def test_multiscale_start_is_used_and_cuts_pivots(rng):
+    """Non-uniform masses: the refined coarse optimum is the starting basis (a cold start
+    would need several times the pivots); the certificate is the same."""
+    n = 6000
+    x, y = rng.random((n, 2)), rng.random((n, 2))
+    a, b = rng.random(n) + 0.01, rng.random(n) + 0.01
+    a, b = a / a.sum(), b / b.sum()
+    warm = tr.solve(a, b, x, y)
+    cold = tr.solve(a, b, x, y, multiscale=False)
+    assert warm.warm_started and not cold.warm_started
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-12)
+    assert warm.iterations < 0.5 * cold.iterations, (warm.iterations, cold.iterations)
+    chunked_certificate(warm, x, y, a, b)
+
+
+def test_warm_start_from_the_optimum_needs_no_pivot_and_a_bad_one_is_refused(rng):
+    n, m = 700, 900
+    x, y = rng.random((n, 2)), rng.random((m, 2))
+    a, b = rng.random(n) + 0.1, rng.random(m) + 0.1
+    a, b = a / a.sum(), b / b.sum()
+    opt = tr.solve(a, b, x, y, multiscale=False)
+    again = tr.solve(a, b, x, y, warm=(opt.source, opt.target, opt.mass))
+    assert again.warm_started and again.iterations == 0 and again.cost == pytest.approx(opt.cost, rel=1e-14)
+    # A support with a cycle (two sources sharing two targets) cannot be a basis: cold start.
+    src, tgt, mass = np.r_[opt.source, 0, 1, 0, 1], np.r_[opt.target, 0, 0, 1, 1], np.r_[opt.mass, [1e-3] * 4]
+    bad = tr.solve(a, b, x, y, warm=(src, tgt, mass))
+    assert not bad.warm_started and bad.cost == pytest.approx(opt.cost, rel=1e-12)
+    with pytest.raises(tr.TransportInputError, match="warm start arcs"):
+        tr.solve(a, b, x, y, warm=(np.array([n + 5]), np.array([0]), np.array([1.0])))

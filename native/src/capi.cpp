@@ -9,7 +9,7 @@
 
 #include "capi.h"
 
-int32_t di_abi_version() { return 3; }
+int32_t di_abi_version() { return 4; }
 
 void* di_control_new() { return new (std::nothrow) di::Control(); }
 void di_control_free(void* c) { delete static_cast<di::Control*>(c); }
@@ -36,9 +36,14 @@ int32_t run(Make make, const di_request* rq, di_result* out, di::Control* ctl) {
   opt.shortlist = rq->shortlist;
   if (rq->tolerance > 0) opt.tolerance = rq->tolerance;
   opt.guide = rq->guide;
+  opt.warm_source = rq->warm_source;
+  opt.warm_target = rq->warm_target;
+  opt.warm_mass = rq->warm_mass;
+  opt.warm_count = rq->warm_count;
   di::Result r = di::solve_transport<Cost>(make, rq->n, rq->m, rq->a, rq->b, opt, ctl);
   out->iterations = r.iterations;
   out->rounds = r.rounds;
+  out->warm_started = r.warm_started ? 1 : 0;
   if (r.status != di::OPTIMAL) return r.status;
   const size_t nnz = r.source.size();
   std::memcpy(out->source, r.source.data(), nnz * sizeof(int32_t));
@@ -66,6 +71,8 @@ int32_t di_solve(const di_request* rq, di_result* out, void* control) {
     if (rq->guide)
       for (int32_t j = 0; j < rq->m; ++j)
         if (!std::isfinite(rq->guide[j])) throw di::InputError("guide heights must be finite");
+    if (rq->warm_count < 0 || (rq->warm_count > 0 && (!rq->warm_source || !rq->warm_target || !rq->warm_mass)))
+      throw di::InputError("warm start arrays are missing");
     switch (rq->metric) {
       case DI_DENSE: {
         if (!rq->cost) throw di::InputError("dense metric needs a cost matrix");

@@ -51,6 +51,13 @@ struct di_request {
   int32_t shortlist;        /* candidate targets per source; 0: automatic */
   double tolerance;         /* relative pricing tolerance; 0: the default 1e-14 */
   const double* guide;      /* m target heights choosing the first candidates, or null */
+  /* Optional warm start: warm_count arcs source -> target of a feasible plan whose support
+   * is a forest (in the units of a). Rounded to exact fixed point; ignored (a cold start)
+   * when it cannot give a strongly feasible basis. Null / 0: a cold start. */
+  const int32_t* warm_source;
+  const int32_t* warm_target;
+  const double* warm_mass;
+  int64_t warm_count;
 };
 
 struct di_result {
@@ -63,11 +70,12 @@ struct di_result {
   double cost;              /* sum of mass * cost over the plan */
   int64_t iterations;       /* simplex pivots */
   int64_t rounds;           /* pricing passes over all n * m pairs */
+  int32_t warm_started;     /* 1 when the warm start was used */
   char* error;              /* message buffer for errors */
   int32_t error_size;
 };
 
-/* 3 for this layout of di_request/di_result; callers check it before anything else. */
+/* 4 for this layout of di_request/di_result; callers check it before anything else. */
 DI_API int32_t di_abi_version(void);
 
 /* A control block for one solve at a time: cancel flag and progress counters, safe to use

@@ -50,6 +50,12 @@ struct Options {
   int threads = 0;             // 0: all hardware threads
   int shortlist = 0;           // candidates per source; 0: automatic
   const double* guide = nullptr;  // optional per-target heights (e.g. -v of a coarse solve)
+  // Optional warm start: a feasible plan with acyclic support (a forest), as arcs
+  // source -> target with masses in the caller's units (e.g. a refined coarse optimum).
+  const int32_t* warm_source = nullptr;
+  const int32_t* warm_target = nullptr;
+  const double* warm_mass = nullptr;
+  int64_t warm_count = 0;
   double tolerance = 1e-14;    // eligible: c - u - v < -tolerance * (|c| + noise bounds of u and v)
 };
 
@@ -61,6 +67,7 @@ struct Result {
   double cost = 0.0;
   int64_t iterations = 0;
   int64_t rounds = 0;
+  bool warm_started = false;
 };
 
 class InputError : public std::runtime_error {
@@ -144,9 +151,15 @@ class TransportSimplex {
  public:
   // `tree`, when given, is a k-d tree over the targets' embedded points whose positions
   // are the target indices (targets renumbered in tree order).
+  // `warm` (optional): arcs (active source, active target) of a feasible forest, with
+  // their masses in the units of `supply`/`demand` (not rounded yet).
+  struct WarmArc {
+    int32_t i, j;
+    double mass;
+  };
   TransportSimplex(const Cost& cost, int32_t ns, int32_t mt, std::vector<int64_t> supply,
                    std::vector<int64_t> demand, const Options& opt, Control* ctl, KdTree* tree = nullptr,
-                   std::vector<double> guide = {})
+                   std::vector<double> guide = {}, const std::vector<WarmArc>& warm = {})
       : c_(cost), ns_(ns), mt_(mt), root_(ns + mt), opt_(opt), ctl_(ctl), tree_(tree), guide_(std::move(guide)) {
     threads_ = opt.threads > 0 ? opt.threads : std::max(1u, std::thread::hardware_concurrency());
     cost_scale_ = std::max(c_.upper_bound(), std::numeric_limits<double>::min());
@@ -156,7 +169,10 @@ class TransportSimplex {
     big_m_ = 2.0 * cost_scale_;
     tol_ = opt.tolerance;
     init_tree(supply, demand);
+    if (!warm.empty() && !warm_start(warm, supply, demand)) init_tree(supply, demand);
   }
+
+  bool warm_started() const { return warm_started_; }
 
   Status run() {
     start_ = std::chrono::steady_clock::now();
@@ -219,18 +235,22 @@ class TransportSimplex {
   int threads_ = 1;
   double cost_scale_ = 1.0, big_m_ = 3.0, tol_ = 0.0;
   int64_t iterations_ = 0, rounds_ = 0;
+  bool warm_started_ = false;
   std::chrono::steady_clock::time_point start_;
 
-  // Spanning tree: parent, flow on the arc to the parent, depth, potential and children.
+  // Spanning tree: parent, flow on the arc to the parent, potential and children.
   // The orientation of a node's tree arc is implied by its side: a source's arc points
   // to its parent (source -> target or source -> root), a target's arc points to it.
-  std::vector<int32_t> parent_, depth_, first_child_, next_sib_, prev_sib_;
+  std::vector<int32_t> parent_, first_child_, next_sib_, prev_sib_;
   std::vector<int64_t> flow_;
   std::vector<double> pi_;  // reduced cost of arc a->b is c_ab - pi[a] + pi[b]
-  // Bound on the magnitudes summed into pi (sum of |costs| along the tree path, plus
-  // shifts): rounding noise in a reduced cost is a few ulps of |c| + mag[a] + mag[b].
+  // |pi| at the last recompute (exact there, in double-double): rounding noise in a reduced
+  // cost is a few ulps of |c| + mag[a] + mag[b] + 2 shift_budget_.
   std::vector<double> mag_;
   std::vector<double> pi_low_;  // low words of the double-double potentials (recompute only)
+  double shift_budget_ = 0.0;   // sum of |shift| of the pivots since the last recompute
+  std::vector<int64_t> mark_;   // apex search: which end's climb passed a node, by pivot
+  int64_t stamp_ = 0;
 
   // Shortlist of candidate arcs with cached costs.
   std::vector<int32_t> cand_i_, cand_j_;
@@ -260,19 +280,99 @@ class TransportSimplex {
   void init_tree(const std::vector<int64_t>& supply, const std::vector<int64_t>& demand) {
     const int32_t nodes = root_ + 1;
     parent_.assign(nodes, -1);
-    depth_.assign(nodes, 1);
     first_child_.assign(nodes, -1);
     next_sib_.assign(nodes, -1);
     prev_sib_.assign(nodes, -1);
     flow_.assign(nodes, 0);
     pi_.assign(nodes, 0.0);
     mag_.assign(nodes, 0.0);
-    depth_[root_] = 0;
+    mark_.assign(nodes, 0);
     for (int32_t v = root_ - 1; v >= 0; --v) {
       link(v, root_);
       if (v < ns_) flow_[v] = supply[v], pi_[v] = 0.0;
       else flow_[v] = demand[v - ns_], pi_[v] = -big_m_, mag_[v] = big_m_;
     }
+  }
+
+  // A strongly feasible spanning tree from a feasible forest: each component hangs from
+  // the root by one artificial arc that carries its fixed-point rounding residual (a source
+  // -> root arc with positive flow, or a root -> target arc with non-negative flow: zero
+  // flows then all point away from the root). Flows are the forest's, recomputed in exact
+  // integers from the leaves inwards. Returns false (and changes nothing the caller keeps)
+  // when the forest does not give positive integer flows; the solve then starts cold.
+  bool warm_start(const std::vector<WarmArc>& warm, const std::vector<int64_t>& supply,
+                  const std::vector<int64_t>& demand) {
+    const int32_t nodes = root_;
+    double top = 0.0;
+    for (const WarmArc& w : warm) top = std::max(top, w.mass);
+    // Masses far below the largest are rounding noise of the caller's refinement (slivers
+    // where two lists of cumulative sums meet): dropped, the component splits, and the root
+    // arcs absorb the difference.
+    const double floor = top * 1e-9;
+    std::vector<int32_t> degree(nodes, 0);
+    for (const WarmArc& w : warm)
+      if (w.mass > floor) ++degree[w.i], ++degree[ns_ + w.j];
+    std::vector<int32_t> start(nodes + 1, 0);
+    for (int32_t v = 0; v < nodes; ++v) start[v + 1] = start[v] + degree[v];
+    std::vector<int32_t> adj(start[nodes]), fill(start.begin(), start.end() - 1);
+    for (const WarmArc& w : warm)
+      if (w.mass > floor) adj[fill[w.i]++] = ns_ + w.j, adj[fill[ns_ + w.j]++] = w.i;
+    auto marginal = [&](int32_t v) { return v < ns_ ? supply[v] : demand[v - ns_]; };
+    std::vector<int32_t> bfs_parent(nodes, -2), order;
+    std::vector<int64_t> rem(nodes), arc_flow(nodes, 0);
+    order.reserve(nodes);
+    std::vector<int32_t> comp;
+    for (int32_t seed = 0; seed < nodes; ++seed) {
+      if (bfs_parent[seed] != -2) continue;
+      // The component and its imbalance (fixed-point rounding of the two sides).
+      comp.clear();
+      comp.push_back(seed);
+      bfs_parent[seed] = -1;
+      int64_t delta = 0;
+      for (size_t h = 0; h < comp.size(); ++h) {
+        const int32_t v = comp[h];
+        delta += v < ns_ ? marginal(v) : -marginal(v);
+        for (int32_t e = start[v]; e < start[v + 1]; ++e)
+          if (bfs_parent[adj[e]] == -2) bfs_parent[adj[e]] = -1, comp.push_back(adj[e]);
+      }
+      int32_t attach = -1;
+      for (int32_t v : comp)
+        if ((delta > 0) == (v < ns_)) { attach = v; break; }
+      if (attach < 0) return false;
+      // BFS from the attaching node, then flows from the leaves in.
+      const size_t first = order.size();
+      order.push_back(attach);
+      for (int32_t v : comp) bfs_parent[v] = -3;
+      bfs_parent[attach] = -1;
+      for (size_t h = first; h < order.size(); ++h) {
+        const int32_t v = order[h];
+        for (int32_t e = start[v]; e < start[v + 1]; ++e)
+          if (bfs_parent[adj[e]] == -3) bfs_parent[adj[e]] = v, order.push_back(adj[e]);
+      }
+      if (order.size() - first != comp.size()) return false;  // not a tree (a cycle)
+      for (int32_t v : comp) rem[v] = marginal(v);
+      for (size_t h = order.size(); h-- > first + 1;) {
+        const int32_t v = order[h];
+        if (rem[v] <= 0) return false;
+        arc_flow[v] = rem[v];
+        rem[bfs_parent[v]] -= rem[v];
+      }
+      if (rem[attach] < 0 || (attach < ns_ && rem[attach] == 0)) return false;
+      arc_flow[attach] = rem[attach];
+    }
+    // Install the tree: the forest's arcs, and one root arc per component.
+    std::fill(first_child_.begin(), first_child_.end(), -1);
+    std::fill(next_sib_.begin(), next_sib_.end(), -1);
+    std::fill(prev_sib_.begin(), prev_sib_.end(), -1);
+    for (size_t h = order.size(); h-- > 0;) {
+      const int32_t v = order[h];
+      link(v, bfs_parent[v] < 0 ? root_ : bfs_parent[v]);
+      flow_[v] = arc_flow[v];
+    }
+    parent_[root_] = -1;
+    recompute_potentials();
+    warm_started_ = true;
+    return true;
   }
 
   double tree_arc_cost(int32_t v) const {
@@ -304,6 +404,7 @@ class TransportSimplex {
   // differences of such sums. Each result is then within an ulp of the exact sum, so its
   // noise bound is just its own magnitude.
   void recompute_potentials() {
+    shift_budget_ = 0.0;
     pi_[root_] = 0.0;
     mag_[root_] = 0.0;
     pi_low_.assign(nodes_count(), 0.0);
@@ -317,7 +418,6 @@ class TransportSimplex {
       pi_[v] = sum;
       pi_low_[v] = low - (sum - s);
       mag_[v] = std::fabs(sum);
-      depth_[v] = depth_[par] + 1;
     });
   }
   int32_t nodes_count() const { return root_ + 1; }
@@ -366,8 +466,10 @@ class TransportSimplex {
     return true;
   }
 
+  // mu, mv: the magnitudes of the two potentials at the last recompute; pivots since then
+  // have moved them by at most shift_budget_ (each pivot adds its |shift| to it).
   bool violates(double r, double c, double mu, double mv) const {
-    return r < 0 && r < -tol_ * (std::fabs(c) + mu + mv);
+    return r < 0 && r < -tol_ * (std::fabs(c) + mu + mv + 2.0 * shift_budget_);
   }
 
   int64_t refresh_shortlist() {
@@ -448,7 +550,12 @@ class TransportSimplex {
     tree_->set_heights(piv);
     std::vector<int64_t> violating(threads_, 0);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
-      TopK by_reduced(kd);
+      // When the last pass found few violating sources, most candidate lists are still
+      // good: this pass then only looks for each source's least reduced cost (a far
+      // cheaper search, and just as much a certificate when nothing violates) and refreshes
+      // the lists of the sources that violate.
+      const bool light = !first && last_violating_ >= 0 && last_violating_ * 64 <= ns_;
+      TopK by_reduced(kd), least(1);
       std::vector<std::pair<int32_t, double>>& stack = stacks[t];
       for (int32_t i = lo; i < hi; ++i) {
         if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
@@ -457,27 +564,34 @@ class TransportSimplex {
         }
         const double* xq = c_.source_points() + static_cast<size_t>(i) * tree_->dim();
         const size_t base = static_cast<size_t>(i) * k;
-        by_reduced.clear();
-        search_least(i, xq, by_reduced, stack, piv);
-        by_reduced.write(&cand_j_[base + ks], &cand_c_[base + ks]);
         const double pu = pi_[i], mu = mag_[i];
+        TopK& found = light ? least : by_reduced;
+        found.clear();
+        search_least(i, xq, found, stack, piv);
         bool bad = false;
-        for (int q = 0; q < by_reduced.size && !bad; ++q) {
-          const int32_t j = by_reduced.idx[q];
-          const double c = by_reduced.cost[q];
+        for (int q = 0; q < found.size && !bad; ++q) {
+          const int32_t j = found.idx[q];
+          const double c = found.cost[q];
           bad = violates(c - pu + piv[j], c, mu, magv[j]);
         }
-        // All k kept arcs have negative reduced cost but none beyond the noise bound: arcs
-        // past the k-th could still violate, so look at every arc with a key below pu.
-        if (!bad && by_reduced.size == kd && by_reduced.threshold() < pu) bad = any_violation_below(i, xq, pu, mu, stack, piv, magv);
+        // All kept arcs have negative reduced cost but none beyond the noise bound: arcs
+        // past them could still violate, so look at every arc with a key below pu.
+        if (!bad && found.size == found.k && found.threshold() < pu) bad = any_violation_below(i, xq, pu, mu, stack, piv, magv);
+        if (light && bad) {
+          by_reduced.clear();
+          search_least(i, xq, by_reduced, stack, piv);
+        }
+        if (!light || bad) by_reduced.write(&cand_j_[base + ks], &cand_c_[base + ks]);
         violating[t] += bad;
       }
     });
     if (cancelled) return -1;
     int64_t count = 0;
     for (int64_t v : violating) count += v;
+    last_violating_ = count;
     return count;
   }
+  int64_t last_violating_ = -1;  // violating sources found by the last pricing pass
 
   // Branch and bound for the least keys c_ij + height[j] of source i, with the tree's
   // per-node least heights set from the same `height`. A node is skipped when its bound is
@@ -542,13 +656,24 @@ class TransportSimplex {
     const int32_t s = i, t = ns_ + j;
     const double r = cij - pi_[s] + pi_[t];
     // The cycle is s -> t (entering arc), the tree path t .. join, then join .. s.
-    int32_t a = s, b = t;
-    while (a != b) {
-      if (depth_[a] > depth_[b]) a = parent_[a];
-      else if (depth_[b] > depth_[a]) b = parent_[b];
-      else a = parent_[a], b = parent_[b];
+    // The apex: climb from both ends at once, each marking its way, until one meets the
+    // other's path (no depths to keep up to date in the subtree walk below).
+    const int64_t mine = (stamp_ += 2), theirs = mine + 1;
+    int32_t a = s, b = t, join = -1;
+    mark_[a] = mine;
+    mark_[b] = theirs;
+    while (join < 0) {
+      if (a != root_) {
+        a = parent_[a];
+        if (mark_[a] == theirs) join = a;
+        else mark_[a] = mine;
+      }
+      if (join < 0 && b != root_) {
+        b = parent_[b];
+        if (mark_[b] == mine) join = b;
+        else mark_[b] = theirs;
+      }
     }
-    const int32_t join = a;
     // Ratio test. Ties go to the last blocking arc met when walking the cycle in its
     // direction from the join: that keeps the tree strongly feasible.
     int64_t delta = std::numeric_limits<int64_t>::max();
@@ -579,15 +704,9 @@ class TransportSimplex {
       v = next;
       carry = next_flow;
     }
-    depth_[q] = depth_[p] + 1;
     pi_[q] += shift;
-    mag_[q] = mag_[p] + std::fabs(cij);
-    const double grow = std::fabs(shift);
-    walk_below(q, [&](int32_t x) {
-      depth_[x] = depth_[parent_[x]] + 1;
-      pi_[x] += shift;
-      mag_[x] += grow;
-    });
+    shift_budget_ += std::fabs(shift);
+    walk_below(q, [&](int32_t x) { pi_[x] += shift; });
   }
 };
 
@@ -649,9 +768,25 @@ Result solve_transport(MakeCost make_cost, int32_t n, int32_t m, const double* a
     std::vector<double> guide;
     if (opt.guide)
       for (int32_t j : tgt_keep) guide.push_back(opt.guide[j]);
+    // Warm arcs in the active numbering, masses in fixed-point units.
+    std::vector<typename TransportSimplex<Cost>::WarmArc> warm;
+    if (opt.warm_count > 0) {
+      std::vector<int32_t> src_pos(n, -1), tgt_pos(m, -1);
+      for (size_t k = 0; k < src_keep.size(); ++k) src_pos[src_keep[k]] = static_cast<int32_t>(k);
+      for (size_t k = 0; k < tgt_keep.size(); ++k) tgt_pos[tgt_keep[k]] = static_cast<int32_t>(k);
+      const double scale = static_cast<double>(total) / static_cast<double>(sum_a);
+      for (int64_t k = 0; k < opt.warm_count; ++k) {
+        const int32_t i = opt.warm_source[k], j = opt.warm_target[k];
+        if (i < 0 || i >= n || j < 0 || j >= m || !(opt.warm_mass[k] >= 0) || !std::isfinite(opt.warm_mass[k]))
+          throw InputError("warm start arcs must join a source and a target with a finite mass >= 0");
+        if (src_pos[i] >= 0 && tgt_pos[j] >= 0 && opt.warm_mass[k] > 0)
+          warm.push_back({src_pos[i], tgt_pos[j], opt.warm_mass[k] * scale});
+      }
+    }
     TransportSimplex<Cost> simplex(active, static_cast<int32_t>(src_keep.size()),
                                    static_cast<int32_t>(tgt_keep.size()), supply, demand, opt, ctl,
-                                   use_tree ? &tree : nullptr, std::move(guide));
+                                   use_tree ? &tree : nullptr, std::move(guide), warm);
+    res.warm_started = simplex.warm_started();
     res.status = simplex.run();
     res.iterations = simplex.iterations();
     res.rounds = simplex.rounds();
