@@ -75,7 +75,8 @@ def test_windows_dll_solves_under_wine(zips, tmp_path, rng):
                           env=env, timeout=600, cwd=str(tmp_path))
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     lines = [ln for ln in proc.stdout.splitlines() if ln.strip()]
-    assert lines[0] == "abi 3"
+    abi = re.search(r"ABI_VERSION = (\d+)", BINDING).group(1)
+    assert lines[0] == f"abi {abi}"  # the DLL has the layout the binding expects
     rows = lines[1:1 + len(probs)]
     for (metric, a, b, *_, linux_cost), row in zip(probs, rows):
         status, cost, nnz = row.split()
