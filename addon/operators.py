@@ -16,7 +16,7 @@ from . import jobs, prefs, props, scene_data, stipples, sun_lamps
 
 # Operator property -> the scene setting it defaults to.
 LIGHT_SETTINGS = {"count": "light_count", "mode": "light_mode", "set_world": "set_world", "hybrid": "hybrid",
-                  "hybrid_solid_angle": "hybrid_solid_angle"}
+                  "hybrid_solid_angle": "hybrid_solid_angle", "visible_sky": "visible_sky"}
 STIPPLE_SETTINGS = {"count": "stipple_count", "iterations": "stipple_iterations", "seed": "seed",
                     "size_variation": "size_variation", "shape": "shape"}
 
@@ -111,6 +111,7 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
     mode: EnumProperty(name="Mode", items=props.LIGHT_MODES, default="luminance")
     set_world: BoolProperty(name="Camera Sees Maps", default=True,
                             description="World shows the cross-faded maps to the camera; lamps do the lighting")
+    visible_sky: EnumProperty(name="Visible Sky", items=props.VISIBLE_SKY, default="SUN_DISCS")
     hybrid: BoolProperty(name="Hybrid", default=False, description=props.HYBRID_HELP)
     hybrid_solid_angle: FloatProperty(name="Concentrated Solid Angle", default=defaults.CONCENTRATED_SOLID_ANGLE,
                                       min=1e-5, max=12.0, description=props.HYBRID_ANGLE_HELP)
@@ -136,42 +137,57 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
         self._blender_images = [img for img, _ in loaded]
         count, mode, limit = self.count, self.mode, prefs.time_limit(context)
         hybrid, solid_angle = self.hybrid, self.hybrid_solid_angle
+        sun_discs = (self.set_world or hybrid) and self.visible_sky == "SUN_DISCS"
         maps = [rgb for rgb, _ in cleaned]
+        names = [os.path.basename(p) for p in paths]
 
         def work(progress, cancel):
-            residuals, sources = [], []
-            for px, name in zip(maps, paths):
-                if hybrid:  # only the concentrated part becomes lamps; the rest stays in the world
-                    px, rest, _ = envmap.split_concentrated(px, solid_angle, name=name)
-                    residuals.append(rest)
-                sources.append(px)
+            sources = maps
+            if hybrid:  # only the concentrated part becomes lamps; the rest stays in the world
+                sources = [envmap.split_concentrated(px, solid_angle, name=n)[0] for px, n in zip(maps, names)]
             sets = [envmap.extract_lights(px, count, mode, name=name, progress=progress, cancel=cancel)
-                    for px, name in zip(sources, paths)]
-            return envmap.interpolate_sequence(sets, max_seconds=limit, progress=progress, cancel=cancel), residuals
+                    for px, name in zip(sources, names)]
+            lamps = envmap.interpolate_sequence(sets, max_seconds=limit, progress=progress, cancel=cancel)
+            sky = None
+            if sun_discs or hybrid:
+                sky = envmap.visible_sun(maps, solid_angle=solid_angle, names=names, max_seconds=limit,
+                                         progress=progress, cancel=cancel)
+            return lamps, sky
 
         return work
 
     def finish(self, context, result):
-        paths, residuals = result
+        paths, sky = result
         frames = self._frames
+        # With moving sun discs, glossy rays see the sun in the world: the lamps hide from them.
+        discs = sky.discs if sky is not None and self.visible_sky == "SUN_DISCS" else None
         summary = f"{paths.lamps} lamps, {len(frames)} maps, frames {frames[0]}-{frames[-1]}"
-        coll = sun_lamps.build_lamps(context.scene, paths, frames, scene_data.ROLE_LAMPS, "DI Sun Lamps", summary)
-        keep = ()
-        if residuals:
-            lighting = [sun_lamps.residual_image(f"DI Residual {os.path.basename(n)}", r)
-                        for n, r in zip(self._paths, residuals)]
-            try:
-                sun_lamps.build_world(context.scene, self._blender_images, frames, lighting_images=lighting)
-            except BaseException:
-                for img in lighting:
+        residuals = []
+        try:
+            coll = sun_lamps.build_lamps(context.scene, paths, frames, scene_data.ROLE_LAMPS, "DI Sun Lamps", summary,
+                                         glossy=discs is None)
+            if sky is not None:
+                residuals = [sun_lamps.residual_image(f"DI Residual {os.path.basename(n)}", r)
+                             for n, r in zip(self._paths, sky.residuals)]
+            if self.hybrid or self.set_world:
+                camera = residuals if discs is not None else self._blender_images
+                sun_lamps.build_world(context.scene, frames, camera, lighting_images=residuals if self.hybrid else None,
+                                      discs=discs)
+        except BaseException:
+            for img in residuals:
+                if img.users == 0:
                     bpy.data.images.remove(img)
-                raise
-            keep = self._blender_images
-        elif self.set_world:
-            sun_lamps.build_world(context.scene, self._blender_images, frames)
-            keep = self._blender_images
-        self._images.release(keep)
-        kind = "hybrid: lamps for the concentrated light, residual maps in the world" if residuals else "lamps"
+            raise
+        world_uses_maps = (self.hybrid or self.set_world) and discs is None
+        self._images.release(self._blender_images if world_uses_maps else ())
+        for img in residuals:  # residuals the world does not use (hybrid off, cross-fade view)
+            if img.users == 0:
+                bpy.data.images.remove(img)
+        kind = "hybrid: lamps for the concentrated light, residual maps in the world" if self.hybrid else "lamps"
+        if discs is not None:
+            kind += f"; the camera sees {discs.lamps} moving sun discs"
+        elif sky is not None and self.visible_sky == "SUN_DISCS":
+            kind += "; a map has no concentrated light, so the camera sees the maps cross-faded"
         note = _other_lamps_note(context, scene_data.ROLE_LAMPS)
         return _with_warnings(f"{paths.lamps} lamps keyed over frames {frames[0]}-{frames[-1]} "
                               f"in '{coll.name}' ({kind}){note}", self._warnings)

@@ -42,6 +42,8 @@ def draw_envmap(layout, scene):
     col.prop(st, "light_count")
     col.prop(st, "light_mode")
     col.prop(st, "set_world")
+    if st.set_world or st.hybrid:
+        col.prop(st, "visible_sky")
     col.prop(st, "hybrid")
     if st.hybrid:
         col.prop(st, "hybrid_solid_angle")

@@ -12,6 +12,12 @@ LIGHT_MODES = [
     ("per_channel", "Per Channel", "R, G and B transported separately (the paper); pure-colour lamps"),
 ]
 
+VISIBLE_SKY = [
+    ("SUN_DISCS", "Moving Sun", "The camera and reflections see each map's residual sky cross-faded and its "
+                                "concentrated light (the sun) as discs that move with the lamps"),
+    ("CROSSFADE", "Cross-fade", "The camera sees the maps cross-faded: half way, two half-bright suns"),
+]
+
 HYBRID_HELP = ("Only the concentrated light (sun, bright sources) becomes moving lamps; the rest of each map "
                "stays in the world as a residual image, cross-faded (renders close to a single-sun scene)")
 HYBRID_ANGLE_HELP = ("Solid angle in steradians covered by the brightest pixels that define the concentrated "
@@ -40,6 +46,7 @@ class DI_Settings(bpy.types.PropertyGroup):
     light_mode: EnumProperty(name="Mode", items=LIGHT_MODES, default="luminance")
     set_world: BoolProperty(name="Camera Sees Maps", default=True,
                             description="World shows the cross-faded maps to the camera; lamps do the lighting")
+    visible_sky: EnumProperty(name="Visible Sky", items=VISIBLE_SKY, default="SUN_DISCS")
     hybrid: BoolProperty(name="Hybrid", default=False, description=HYBRID_HELP)
     hybrid_solid_angle: FloatProperty(name="Concentrated Solid Angle", default=defaults.CONCENTRATED_SOLID_ANGLE,
                                       min=1e-5, max=12.0, description=HYBRID_ANGLE_HELP)

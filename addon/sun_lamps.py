@@ -7,13 +7,14 @@ from ..core.errors import InputError
 from . import keys, scene_data
 
 
-def build_lamps(scene, paths, frames, role, name, summary=""):
+def build_lamps(scene, paths, frames, role, name, summary="", glossy=True):
     """One sun lamp per path, in a collection of the given role (replacing that role's
     previous collection). ``frames`` None: still lamps at the first key. Otherwise one frame
     per key: each lamp turns on its great circle at constant speed (pivot + axis-angle keys,
     exact), its strength (luminance, linear in the RGB power) is keyed linearly at the keys,
     and its colour at every frame, so energy x colour is the linearly interpolated RGB power
-    at every frame (the paper's Eq. 5 per channel)."""
+    at every frame (the paper's Eq. 5 per channel). ``glossy`` False hides the lamps from
+    glossy rays (when the world shows the sun to them instead)."""
     if frames is not None:
         if len(frames) != paths.keys:
             raise InputError(f"{len(frames)} frames for {paths.keys} keys")
@@ -44,6 +45,7 @@ def build_lamps(scene, paths, frames, role, name, summary=""):
             light.color = color0[0, l]
             light.angle = float(paths.angle[0, l])
             ob = scene_data.tag(bpy.data.objects.new(label, light), role)
+            ob.visible_glossy = glossy
             ob.parent = pivot
             ob.rotation_mode = "AXIS_ANGLE"
             ob.rotation_axis_angle = (float(angles[0, l]), *axes[0, l])
@@ -105,31 +107,119 @@ def _crossfade(nt, coord, images, frames, action):
     return current
 
 
-def build_world(scene, images, frames, lamps_light_the_scene=True, lighting_images=None):
-    """A world of our own: the camera sees the maps cross-faded over the key frames. When the
-    lamps carry the lighting, all other rays see black (so light is not counted twice), or
-    with ``lighting_images`` (hybrid lighting) the residual maps, cross-faded the same way."""
+def _every_frame(frames):
+    every = np.arange(frames[0], frames[-1] + 1)
+    return every, np.interp(every, frames, np.arange(len(frames)))
+
+
+def _key_socket(nt, node, socket, index, frames, values, interpolation="LINEAR", action="DI World keys"):
+    keys.set_keys(nt, f'nodes["{node.name}"].inputs[{socket}].default_value', index, frames, values, interpolation,
+                  action_name=action)
+
+
+def _sun_discs(nt, direction, discs, frames):
+    """The discs' radiance towards the view direction, as an RGB vector socket. Each disc
+    turns on its great circle (Vector Rotate of a held base vector about a held axis by a
+    linearly keyed cumulative angle: the lamps' rig) and shines inside its angular radius
+    with colour x strength = its RGB power / its solid angle, keyed at every frame."""
+    base, axes, angles = envmap.disc_rotation_keys(discs.directions)
+    every, t = _every_frame(frames)
+    seg_frames = frames[:-1]
+    now = [discs.at(float(tt)) for tt in t]
+    rgb = np.stack([n.rgb_power for n in now])            # (frames, discs, 3)
+    half = 0.5 * np.stack([n.angle for n in now])          # angular radius
+    # The shader compares against cos(radius) as a float32 socket holds it: for a disc of
+    # half a degree 1 - cos keeps only ~4 digits there, so the solid angle (and the radiance
+    # that carries the disc's power) is computed from that same float32 value.
+    cos_half = np.cos(half).astype(np.float32).astype(float)
+    solid = 2.0 * np.pi * (1.0 - cos_half)
+    strength, color = envmap.strength_and_color(rgb / solid[..., None], discs.channel)
+    total = None
+    for l in range(discs.lamps):
+        rot = nt.nodes.new("ShaderNodeVectorRotate")
+        rot.name = rot.label = f"DI Sun Disc {l} direction"
+        rot.rotation_type = "AXIS_ANGLE"
+        rot.inputs["Vector"].default_value = base[0, l]
+        rot.inputs["Axis"].default_value = axes[0, l]
+        rot.inputs["Angle"].default_value = angles[0, l]
+        if len(seg_frames) > 1:  # a new segment, a new base and axis
+            for c in range(3):
+                _key_socket(nt, rot, 0, c, seg_frames, base[:, l, c], "CONSTANT")
+                _key_socket(nt, rot, 2, c, seg_frames, axes[:, l, c], "CONSTANT")
+        _key_socket(nt, rot, 3, 0, frames, angles[:, l])
+        dot = nt.nodes.new("ShaderNodeVectorMath")
+        dot.operation = "DOT_PRODUCT"
+        nt.links.new(direction, dot.inputs[0])
+        nt.links.new(rot.outputs["Vector"], dot.inputs[1])
+        inside = nt.nodes.new("ShaderNodeMath")
+        inside.name = f"DI Sun Disc {l} inside"
+        inside.operation = "GREATER_THAN"  # cos(view, centre) > cos(radius)
+        nt.links.new(dot.outputs["Value"], inside.inputs[0])
+        _key_socket(nt, inside, 1, 0, every, cos_half[:, l])
+        weight = nt.nodes.new("ShaderNodeMath")
+        weight.name = f"DI Sun Disc {l} strength"
+        weight.operation = "MULTIPLY"
+        nt.links.new(inside.outputs[0], weight.inputs[0])
+        _key_socket(nt, weight, 1, 0, every, strength[:, l])
+        scaled = nt.nodes.new("ShaderNodeVectorMath")
+        scaled.name = f"DI Sun Disc {l} colour"
+        scaled.operation = "SCALE"
+        for c in range(3):
+            _key_socket(nt, scaled, 0, c, every, color[:, l, c])
+        nt.links.new(weight.outputs[0], scaled.inputs["Scale"])
+        if total is None:
+            total = scaled.outputs["Vector"]
+            continue
+        add = nt.nodes.new("ShaderNodeVectorMath")
+        add.operation = "ADD"
+        nt.links.new(total, add.inputs[0])
+        nt.links.new(scaled.outputs["Vector"], add.inputs[1])
+        total = add.outputs["Vector"]
+    return total
+
+
+def build_world(scene, frames, camera_images, lighting_images=None, discs=None):
+    """A world of our own. Camera rays see ``camera_images`` cross-faded over the key frames
+    and, with ``discs`` (envmap.LightPaths of the maps' concentrated light), the moving sun
+    discs on top; glossy rays then see the same (the lamps are hidden from them). All other
+    rays see black, so the lamps alone light the scene, or with ``lighting_images`` (hybrid
+    lighting) the residual maps, cross-faded the same way."""
     world = scene_data.tag(bpy.data.worlds.new("DI World"), scene_data.ROLE_WORLD)
     try:
         nt = keys.ensure_nodes(world)
         nt.nodes.clear()
         out = nt.nodes.new("ShaderNodeOutputWorld")
         coord = nt.nodes.new("ShaderNodeTexCoord")
-        current = _crossfade(nt, coord, images, frames, "DI World fade")
-        if lamps_light_the_scene or lighting_images:
-            if lighting_images:
-                other = _crossfade(nt, coord, lighting_images, frames, "DI World fade")
-            else:
-                black = nt.nodes.new("ShaderNodeBackground")
-                black.inputs["Strength"].default_value = 0.0
-                other = black.outputs["Background"]
-            path = nt.nodes.new("ShaderNodeLightPath")
-            gate = nt.nodes.new("ShaderNodeMixShader")
+        current = _crossfade(nt, coord, camera_images, frames, "DI World keys")
+        if discs is not None:
+            direction = nt.nodes.new("ShaderNodeVectorMath")
+            direction.operation = "NORMALIZE"
+            nt.links.new(coord.outputs["Generated"], direction.inputs[0])
+            sun = nt.nodes.new("ShaderNodeBackground")
+            nt.links.new(_sun_discs(nt, direction.outputs["Vector"], discs, frames), sun.inputs["Color"])
+            add = nt.nodes.new("ShaderNodeAddShader")
+            nt.links.new(current, add.inputs[0])
+            nt.links.new(sun.outputs["Background"], add.inputs[1])
+            current = add.outputs["Shader"]
+        if lighting_images:
+            other = _crossfade(nt, coord, lighting_images, frames, "DI World keys")
+        else:
+            black = nt.nodes.new("ShaderNodeBackground")
+            black.inputs["Strength"].default_value = 0.0
+            other = black.outputs["Background"]
+        path = nt.nodes.new("ShaderNodeLightPath")
+        gate = nt.nodes.new("ShaderNodeMixShader")
+        if discs is not None:  # camera or glossy rays see the sky and its sun
+            either = nt.nodes.new("ShaderNodeMath")
+            either.operation = "MAXIMUM"
+            nt.links.new(path.outputs["Is Camera Ray"], either.inputs[0])
+            nt.links.new(path.outputs["Is Glossy Ray"], either.inputs[1])
+            nt.links.new(either.outputs[0], gate.inputs[0])
+        else:
             nt.links.new(path.outputs["Is Camera Ray"], gate.inputs[0])
-            nt.links.new(other, gate.inputs[1])
-            nt.links.new(current, gate.inputs[2])
-            current = gate.outputs["Shader"]
-        nt.links.new(current, out.inputs["Surface"])
+        nt.links.new(other, gate.inputs[1])
+        nt.links.new(current, gate.inputs[2])
+        nt.links.new(gate.outputs["Shader"], out.inputs["Surface"])
         if nt.animation_data and nt.animation_data.action:
             scene_data.tag(nt.animation_data.action, scene_data.ROLE_WORLD)
     except BaseException:
@@ -144,8 +234,9 @@ def build_world(scene, images, frames, lamps_light_the_scene=True, lighting_imag
                 bpy.data.actions.remove(action)
         bpy.data.worlds.remove(old)
     scene_data.restore_names([world, nt])
-    # Residual images of earlier runs that nothing uses any more.
+    # Residual images of earlier runs that nothing uses any more; the new ones get their names.
     for img in list(bpy.data.images):
         if scene_data.owned(img, scene_data.ROLE_RESIDUAL) and img.users == 0:
             bpy.data.images.remove(img)
+    scene_data.restore_names([img for img in [*camera_images, *(lighting_images or [])] if scene_data.owned(img)])
     return world

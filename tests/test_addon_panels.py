@@ -98,8 +98,12 @@ def test_envmap_panel_with_an_empty_list(panel):
     assert [o[1].get("direction") for o in ops[2:4]] == ["UP", "DOWN"]
     to_lights = ops[5]
     assert to_lights[2] is False and "filepath" not in to_lights[1]  # nothing to convert yet
-    assert props(log) == ["light_count", "light_mode", "set_world", "hybrid"]
+    assert props(log) == ["light_count", "light_mode", "set_world", "visible_sky", "hybrid"]
     assert not [r for r in log if r["kind"] in ("progress", "label")]  # no job, no result yet
+    st = bpy.context.scene.di_settings
+    st.set_world = False
+    assert "visible_sky" not in props(draw(panel))  # only when the world shows the maps
+    st.set_world = True
 
 
 @pytest.mark.parametrize("panel", ENVMAP_PANELS)

@@ -4,11 +4,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import transport
+from .. import defaults, transport
 from ..manifold import Sphere
-from ..progress import check_cancel
-from .geometry import LUMA
-from .lights import Lights
+from ..progress import check_cancel, report
+from .geometry import LUMA, map_energy
+from .lights import Lights, extract_lights, split_concentrated
 from ..errors import EnvmapError
 
 
@@ -176,3 +176,34 @@ def _extend_paths(idx, mass, src, tgt, m, nodes):
                 j += 1
     return [np.asarray(v, np.intp) for v in out_idx], np.asarray(out_mass)
 
+
+
+@dataclass
+class VisibleSun:
+    """What a camera sees of a sequence of maps: each map's residual (the map without its
+    concentrated light) and the concentrated light as discs that travel like the lamps."""
+    residuals: list          # (H, W, 3) per key
+    discs: "LightPaths | None"  # None when a key has no concentrated light (then show the maps)
+
+
+def visible_sun(images, *, solid_angle=defaults.CONCENTRATED_SOLID_ANGLE, count=defaults.SUN_DISCS, names=None,
+                max_seconds=None, progress=None, cancel=None):
+    """The visible sky between maps: the concentrated part of each map (``split_concentrated``)
+    split into ``count`` discs, paired across keys by optimal transport on the sphere like
+    the lamps, and the residual skies (smooth: they cross-fade without a double sun).
+    concentrated + residual is each map exactly."""
+    names = names or [f"map {k + 1}" for k in range(len(images))]
+    residuals, sets = [], []
+    for img, name in zip(images, names):
+        check_cancel(cancel, "visible sun")
+        conc, rest, _ = split_concentrated(img, solid_angle, name=name)
+        residuals.append(rest)
+        # A map without concentrated light (overcast, a studio without lamps) has no disc
+        # to pair: then no key gets discs, and the camera sees the maps cross-faded.
+        if not map_energy(conc).sum() > 1e-9 * map_energy(img).sum():
+            sets = None
+        elif sets is not None:
+            sets.append(extract_lights(conc, count, name=name))
+    report(progress, "visible sun", None, f"{count} sun discs per map" if sets else "no concentrated light")
+    discs = interpolate_sequence(sets, max_seconds=max_seconds, progress=progress, cancel=cancel) if sets else None
+    return VisibleSun(residuals, discs)

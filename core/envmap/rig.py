@@ -48,28 +48,46 @@ def quat_between_z(d):
     return quat_from_axis_angle(axis, angle)
 
 
+def great_circle_keys(directions):
+    """The great circles every lamp travels, as keys: per segment k its axis n_k (the unit
+    normal of the circle from d_k to d_k+1), and the lamp's cumulative angle at every key
+    (keys, lamps): the direction at angle theta in segment k is Rot(n_k, theta - theta_k) d_k.
+    Equal or antipodal ends take the great circle of Sphere.geodesic."""
+    d = np.asarray(directions, float)
+    axes, angles = [], [np.zeros(d.shape[1])]
+    for k in range(d.shape[0] - 1):
+        a, b = d[k], d[k + 1]
+        n = np.cross(a, b)
+        norm = np.linalg.norm(n, axis=-1, keepdims=True)
+        fallback = np.cross(a, _perpendicular(a))
+        axes.append(np.where(norm > 1e-9, n / np.maximum(norm, 1e-300), fallback))
+        angles.append(angles[-1] + Sphere().distance(a, b))
+    return np.stack(axes), np.stack(angles)
+
+
 def sun_rotation_keys(directions):
     """Per lamp and segment: pivot quaternions (segments, lamps, 4) in (w, x, y, z), lamp
     axes in the pivot frame (segments, lamps, 3), and the lamp's cumulative angle at every
     key (keys, lamps)."""
     d = np.asarray(directions, float)
-    keys = d.shape[0]
-    pivots, axes, angles = [], [], [np.zeros(d.shape[1])]
-    for k in range(keys - 1):
-        a, b = d[k], d[k + 1]
-        delta = Sphere().distance(a, b)
-        n = np.cross(a, b)
-        norm = np.linalg.norm(n, axis=-1, keepdims=True)
-        # Equal or antipodal ends: the great circle of Sphere.geodesic (towards _perpendicular).
-        fallback = np.cross(a, _perpendicular(a))
-        n = np.where(norm > 1e-9, n / np.maximum(norm, 1e-300), fallback)
-        theta_k = angles[-1]
-        P = quat_mul(quat_from_axis_angle(n, -theta_k), quat_between_z(a))
-        conj = P * np.array([1.0, -1.0, -1.0, -1.0])
+    axes, angles = great_circle_keys(d)
+    pivots, local = [], []
+    for k in range(d.shape[0] - 1):
+        P = quat_mul(quat_from_axis_angle(axes[k], -angles[k]), quat_between_z(d[k]))
         pivots.append(P)
-        axes.append(quat_rotate(conj, n))
-        angles.append(theta_k + delta)
-    return np.stack(pivots), np.stack(axes), np.stack(angles)
+        local.append(quat_rotate(P * np.array([1.0, -1.0, -1.0, -1.0]), axes[k]))
+    return np.stack(pivots), np.stack(local), angles
+
+
+def disc_rotation_keys(directions):
+    """For a world shader that rotates a vector about an axis by an angle (Blender's Vector
+    Rotate node): per segment the base vector Rot(n_k, -theta_k) d_k and the axis n_k (both
+    held through the segment), and the cumulative angle at every key (keyed linearly):
+    rotating the base by theta gives exactly the lamp's great circle."""
+    d = np.asarray(directions, float)
+    axes, angles = great_circle_keys(d)
+    base = np.stack([quat_rotate(quat_from_axis_angle(axes[k], -angles[k]), d[k]) for k in range(d.shape[0] - 1)])
+    return base, axes, angles
 
 
 def sun_direction_from_keys(pivot, axis, angle):

@@ -1,0 +1,127 @@
+"""DOTmark-style problems (Schrieber, Schuhmacher and Gottschlich 2017): pairs of grey
+images on an n x n grid, masses = intensities, squared Euclidean cost in pixel units; and
+the benchmark of our solver on them beside POT.
+
+    python bench/dotmark.py [--sizes 32 64 128 256] [--pot-max 128]
+
+The classes are generated here, with DOTmark's names (its image files are not in this
+repository): WhiteNoise, GRFrough / GRFmoderate / GRFsmooth (Gaussian random fields of three
+correlation lengths, shifted to be non-negative), LogGRF, LogitGRF, CauchyDensity (mixtures
+of Cauchy bumps) and Shapes (filled shapes on black: most bins are zero). Each row is one
+pair of a class at one size (seeded), certified by the independent check of
+bench/transport.py.
+"""
+import argparse
+import os
+import sys
+
+import numpy as np
+
+CLASSES = ["WhiteNoise", "GRFrough", "GRFmoderate", "GRFsmooth", "LogGRF", "LogitGRF", "CauchyDensity", "Shapes"]
+
+
+def _grf(size, rng, correlation):
+    """A Gaussian random field, unit variance, correlation length `correlation` pixels."""
+    noise = rng.normal(size=(size, size))
+    k = np.fft.fftfreq(size)
+    kk = k[:, None] ** 2 + k[None, :] ** 2
+    field = np.real(np.fft.ifft2(np.fft.fft2(noise) * np.exp(-2 * (np.pi * correlation) ** 2 * kk)))
+    return (field - field.mean()) / max(field.std(), 1e-300)
+
+
+def image(kind, size, rng):
+    """One non-negative image of the class, (size, size), total mass 1."""
+    yy, xx = np.mgrid[0:size, 0:size] + 0.5
+    if kind == "WhiteNoise":
+        img = rng.random((size, size))
+    elif kind.startswith("GRF"):
+        corr = {"GRFrough": size / 64, "GRFmoderate": size / 16, "GRFsmooth": size / 4}[kind]
+        g = _grf(size, rng, corr)
+        img = g - g.min()
+    elif kind == "LogGRF":
+        img = np.exp(_grf(size, rng, size / 16))
+    elif kind == "LogitGRF":
+        img = 1.0 / (1.0 + np.exp(-2.0 * _grf(size, rng, size / 16)))
+    elif kind == "CauchyDensity":
+        img = np.zeros((size, size))
+        for _ in range(int(rng.integers(2, 6))):
+            cx, cy = rng.random(2) * size
+            s = size * (0.02 + 0.1 * rng.random())
+            img += rng.random() / (1.0 + ((xx - cx) ** 2 + (yy - cy) ** 2) / s ** 2) ** 1.5
+    elif kind == "Shapes":
+        img = np.zeros((size, size))
+        for _ in range(int(rng.integers(1, 4))):
+            cx, cy = (0.2 + 0.6 * rng.random(2)) * size
+            r = size * (0.05 + 0.15 * rng.random())
+            if rng.random() < 0.5:
+                img[(xx - cx) ** 2 + (yy - cy) ** 2 < r * r] = 1.0
+            else:
+                img[(np.abs(xx - cx) < r) & (np.abs(yy - cy) < 0.6 * r)] = 1.0
+    else:
+        raise ValueError(f"unknown class {kind!r}")
+    return img.ravel() / img.sum()
+
+
+def problem(kind, size, seed=0):
+    """Grid points (pixel centres, pixel units) and the masses of two images of a class."""
+    rng = np.random.default_rng([seed, size, CLASSES.index(kind)])
+    yy, xx = np.mgrid[0:size, 0:size] + 0.5
+    pts = np.column_stack([xx.ravel(), yy.ravel()])
+    return pts, image(kind, size, rng), image(kind, size, rng)
+
+
+def main():
+    if os.environ.get("MALLOC_MMAP_THRESHOLD_") is None:  # as in bench/transport.py
+        os.environ["MALLOC_MMAP_THRESHOLD_"] = "131072"
+        os.execv(sys.executable, [sys.executable] + sys.argv)
+    import gc
+
+    import ot
+
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from common import measure, repeat, write_json
+    from transport import certify
+    from displacement_interpolation.core import transport as tr
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", type=int, nargs="+", default=[32, 64, 128, 256])
+    ap.add_argument("--classes", nargs="+", default=CLASSES)
+    ap.add_argument("--pot-max", type=int, default=128, help="largest side for POT ot.emd (dense)")
+    ap.add_argument("--repeats", type=int, default=2)
+    args = ap.parse_args()
+    rows, broken = [], []
+    print(f"{'class':<14}{'size':>5} | {'ours 1t s':>9}{'2t s':>8}{'MB':>6}{'pivots':>9}{'cert':>8} | {'POT s':>8}{'MB':>7}"
+          f"{'x 1t':>7} | cost rel diff")
+    for size in args.sizes:
+        for kind in args.classes:
+            pts, a, b = problem(kind, size)
+            row = {"class": kind, "size": size, "bins": size * size, "zero_bins": int((a == 0).sum() + (b == 0).sum())}
+            for threads in (1, 2):
+                gc.collect()
+                runs = args.repeats if size <= 128 else 1
+                (res, times), _, mb = measure(lambda: repeat(lambda: tr.solve(a, b, pts, pts, threads=threads), runs))
+                worst, failures = certify("grid", res, pts, pts, a, b)
+                row[f"ours_{threads}t"] = {**times, "peak_mb": mb, "pivots": res.iterations, "rounds": res.rounds,
+                                           "cost": float(res.cost), "certificate_worst": worst, "failures": failures}
+                broken += [f"{kind} {size}^2 ({threads} thread): {f}" for f in failures]
+            if size <= args.pot_max:
+                gc.collect()
+                cost, secs, mb = measure(lambda: float(ot.emd2(a, b, ot.dist(pts, pts), numItermax=10**9)))
+                row["pot_emd"] = {"seconds": secs, "runs": 1, "peak_mb": mb, "cost": cost}
+                row["cost_rel_diff"] = abs(row["ours_1t"]["cost"] - cost) / cost
+            rows.append(row)
+            o1, pot = row["ours_1t"], row.get("pot_emd")
+            cert = min(o1["certificate_worst"], row["ours_2t"]["certificate_worst"])
+            tail = (f"{pot['seconds']:8.2f}{pot['peak_mb']:7.0f}{pot['seconds'] / o1['min']:7.1f} | {row['cost_rel_diff']:.1e}"
+                    if pot else f"{'–':>8}{'':>7}{'':>7} |")
+            print(f"{kind:<14}{size:>5} | {o1['min']:9.2f}{row['ours_2t']['min']:8.2f}{o1['peak_mb']:6.0f}"
+                  f"{o1['pivots']:9d}{cert:8.0e} | {tail}", flush=True)
+            write_json("dotmark", {"rows": rows, "certificate_failures": broken}, quiet=True)
+    write_json("dotmark", {"rows": rows, "certificate_failures": broken})
+    if broken:
+        print("CERTIFICATE VIOLATED:\n  " + "\n  ".join(broken))
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

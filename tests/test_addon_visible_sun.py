@@ -1,0 +1,123 @@
+"""What the camera sees between maps: the residual sky cross-faded and the concentrated
+light (the sun) as discs that move with the lamps. Rendered through an equirectangular
+camera half-way between two skies baked from Blender's sky model (real sun size): one
+sun, at the great-circle midpoint; the cross-fade control shows two."""
+import math
+import os
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import sky_bake  # noqa: E402  (example_scenes/, on the path from conftest)
+from conftest import blender_pixels, fill_list  # noqa: E402
+from displacement_interpolation.addon import scene_data  # noqa: E402
+from displacement_interpolation.core import envmap as em  # noqa: E402
+from displacement_interpolation.core.manifold import Sphere  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("fresh_addon")
+
+SUNS = [(20.0, 30.0), (35.0, 100.0)]  # (elevation, azimuth) in degrees
+
+
+def direction(el, az):
+    el, az = math.radians(el), math.radians(az)
+    return np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+
+
+@pytest.fixture(scope="module")
+def skies(tmp_path_factory):
+    out = tmp_path_factory.mktemp("skies")
+    return [sky_bake.bake_sky(direction(*s), out / f"sky{k}.exr", width=1024, samples=16,
+                              sun_size_deg=sky_bake.SUN_DIAMETER_DEG) for k, s in enumerate(SUNS)]
+
+
+def animate(skies, **kw):
+    fill_list("MAPS", [(skies[0], 1), (skies[1], 21)])
+    assert bpy.ops.di.animate_envmaps(count=16, **kw) == {"FINISHED"}
+
+
+def disc_sockets(world):
+    nt = world.node_tree
+    count = len([n for n in nt.nodes if n.name.endswith(" direction") and n.name.startswith("DI Sun Disc")])
+    out = []
+    for l in range(count):
+        cos_half = nt.nodes[f"DI Sun Disc {l} inside"].inputs[1].default_value
+        strength = nt.nodes[f"DI Sun Disc {l} strength"].inputs[1].default_value
+        color = np.array(nt.nodes[f"DI Sun Disc {l} colour"].inputs[0].default_value)
+        out.append((cos_half, strength, color))
+    return out
+
+
+def test_disc_energy_is_the_concentrated_energy_and_linear(skies):
+    animate(skies)
+    world = bpy.context.scene.world
+    maps = [em.validate(blender_pixels(p))[0] for p in skies]
+    conc = [em.map_energy(em.split_concentrated(m)[0]) for m in maps]
+    for frame in (1, 6, 11, 17, 21):
+        bpy.context.scene.frame_set(frame)
+        discs = disc_sockets(world)
+        assert 4 <= len(discs) <= 7  # 4 discs a map, paired: at most 4 + 4 - 1 paths
+        # radiance x solid angle (2 pi (1 - cos r)) of every disc, summed: W/m^2 per channel
+        energy = sum(strength * color * 2 * np.pi * (1 - cos_half) for cos_half, strength, color in discs)
+        t = (frame - 1) / 20
+        assert np.allclose(energy, (1 - t) * conc[0] + t * conc[1], rtol=1e-6, atol=0), frame  # float32 sockets
+    # The lamps hide from glossy rays (the world shows the sun there); in the cross-fade view they do not.
+    lamps = [o for o in scene_data.find_owned_collection(bpy.context.scene, scene_data.ROLE_LAMPS).objects
+             if o.type == "LIGHT"]
+    assert lamps and not any(o.visible_glossy for o in lamps)
+    residuals = [i for i in bpy.data.images if scene_data.owned(i, scene_data.ROLE_RESIDUAL)]
+    assert len(residuals) == 2 and all(i.packed_file is not None for i in residuals)
+    animate(skies, visible_sky="CROSSFADE")
+    lamps = [o for o in scene_data.find_owned_collection(bpy.context.scene, scene_data.ROLE_LAMPS).objects
+             if o.type == "LIGHT"]
+    assert all(o.visible_glossy for o in lamps)
+    assert not [i for i in bpy.data.images if scene_data.owned(i, scene_data.ROLE_RESIDUAL)]
+
+
+def render_world(tmp_path, frame, name):
+    """The world alone, as an equirectangular map (Blender's own mapping), linear EXR."""
+    scene = bpy.context.scene
+    cam = bpy.data.objects.get("Pano") or bpy.data.objects.new("Pano", bpy.data.cameras.new("Pano"))
+    if cam.name not in scene.collection.objects:
+        scene.collection.objects.link(cam)
+    cam.data.type = "PANO"
+    if hasattr(cam.data, "panorama_type"):
+        cam.data.panorama_type = "EQUIRECTANGULAR"
+    else:
+        cam.data.cycles.panorama_type = "EQUIRECTANGULAR"
+    cam.rotation_euler = (math.pi / 2, 0.0, -math.pi / 2)
+    scene.camera = cam
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = 16
+    scene.cycles.use_denoising = False
+    scene.render.resolution_x, scene.render.resolution_y = 720, 360
+    scene.view_settings.view_transform = "Standard"
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.frame_set(frame)
+    scene.render.filepath = str(tmp_path / f"{name}.exr")
+    bpy.ops.render.render(write_still=True)
+    return blender_pixels(scene.render.filepath) @ em.LUMA
+
+
+def peaks(lum):
+    """The brightest direction, and the brightest outside 5 degrees of it (relative)."""
+    dirs = em.pixel_directions(*lum.shape)
+    top = np.unravel_index(np.argmax(lum), lum.shape)
+    d = dirs[top]
+    away = dirs @ d < math.cos(math.radians(5.0))
+    return d, float(lum[away].max() / lum[top])
+
+
+def test_the_camera_sees_one_sun_half_way(skies, tmp_path):
+    midpoint = Sphere().geodesic(direction(*SUNS[0])[None], direction(*SUNS[1])[None], 0.5)[0]
+    animate(skies)
+    d, second = peaks(render_world(tmp_path, 11, "moving"))
+    err = math.degrees(math.acos(min(1.0, float(d @ midpoint))))
+    print(f"moving sun: peak {err:.2f} degrees from the midpoint, second peak {100 * second:.1f} %")
+    assert err <= 2.0 and second <= 0.05
+    animate(skies, visible_sky="CROSSFADE")
+    _, second = peaks(render_world(tmp_path, 11, "crossfade"))
+    print(f"cross-fade: second peak {100 * second:.1f} % of the first")
+    assert second >= 0.5  # two half-bright suns
