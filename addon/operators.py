@@ -185,7 +185,7 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
                 bpy.data.images.remove(img)
         kind = "hybrid: lamps for the concentrated light, residual maps in the world" if self.hybrid else "lamps"
         if discs is not None:
-            kind += f"; the camera sees {discs.lamps} moving sun discs"
+            kind += f"; the camera sees {discs.lamps} moving sun disc{'s' if discs.lamps > 1 else ''}"
         elif sky is not None and self.visible_sky == "SUN_DISCS":
             kind += "; a map has no concentrated light, so the camera sees the maps cross-faded"
         note = _other_lamps_note(context, scene_data.ROLE_LAMPS)

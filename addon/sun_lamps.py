@@ -117,23 +117,28 @@ def _key_socket(nt, node, socket, index, frames, values, interpolation="LINEAR",
                   action_name=action)
 
 
+def disc_solid_angle(sharpness):
+    """Integral over the sphere of exp(-(1 - cos theta) k), k = 1 / s^2 (closed form)."""
+    k = np.asarray(sharpness, float)
+    return 2.0 * np.pi / k * (1.0 - np.exp(-2.0 * k))
+
+
 def _sun_discs(nt, direction, discs, frames):
     """The discs' radiance towards the view direction, as an RGB vector socket. Each disc
     turns on its great circle (Vector Rotate of a held base vector about a held axis by a
-    linearly keyed cumulative angle: the lamps' rig) and shines inside its angular radius
-    with colour x strength = its RGB power / its solid angle, keyed at every frame."""
+    linearly keyed cumulative angle: the lamps' rig) and shines with the profile
+    exp(-(1 - cos theta) k) about its centre, k = 1 / s^2 with s a quarter of the lamp's
+    angular size (a dot for the sun, a soft glow for its aureole); colour x strength x the
+    profile's solid angle is the disc's RGB power, all keyed at every frame."""
     base, axes, angles = envmap.disc_rotation_keys(discs.directions)
     every, t = _every_frame(frames)
     seg_frames = frames[:-1]
     now = [discs.at(float(tt)) for tt in t]
-    rgb = np.stack([n.rgb_power for n in now])            # (frames, discs, 3)
-    half = 0.5 * np.stack([n.angle for n in now])          # angular radius
-    # The shader compares against cos(radius) as a float32 socket holds it: for a disc of
-    # half a degree 1 - cos keeps only ~4 digits there, so the solid angle (and the radiance
-    # that carries the disc's power) is computed from that same float32 value.
-    cos_half = np.cos(half).astype(np.float32).astype(float)
-    solid = 2.0 * np.pi * (1.0 - cos_half)
-    strength, color = envmap.strength_and_color(rgb / solid[..., None], discs.channel)
+    rgb = np.stack([n.rgb_power for n in now])             # (frames, discs, 3)
+    spread = 0.25 * np.stack([n.angle for n in now])        # s
+    # Keyed as float32 sockets hold it, and the strength from that same value.
+    sharpness = (1.0 / spread ** 2).astype(np.float32).astype(float)
+    strength, color = envmap.strength_and_color(rgb / disc_solid_angle(sharpness)[..., None], discs.channel)
     total = None
     for l in range(discs.lamps):
         rot = nt.nodes.new("ShaderNodeVectorRotate")
@@ -151,15 +156,19 @@ def _sun_discs(nt, direction, discs, frames):
         dot.operation = "DOT_PRODUCT"
         nt.links.new(direction, dot.inputs[0])
         nt.links.new(rot.outputs["Vector"], dot.inputs[1])
-        inside = nt.nodes.new("ShaderNodeMath")
-        inside.name = f"DI Sun Disc {l} inside"
-        inside.operation = "GREATER_THAN"  # cos(view, centre) > cos(radius)
-        nt.links.new(dot.outputs["Value"], inside.inputs[0])
-        _key_socket(nt, inside, 1, 0, every, cos_half[:, l])
+        exponent = nt.nodes.new("ShaderNodeMath")  # (cos - 1) k
+        exponent.name = f"DI Sun Disc {l} sharpness"
+        exponent.operation = "MULTIPLY_ADD"
+        nt.links.new(dot.outputs["Value"], exponent.inputs[0])
+        _key_socket(nt, exponent, 1, 0, every, sharpness[:, l])
+        _key_socket(nt, exponent, 2, 0, every, -sharpness[:, l])
+        profile = nt.nodes.new("ShaderNodeMath")
+        profile.operation = "EXPONENT"
+        nt.links.new(exponent.outputs[0], profile.inputs[0])
         weight = nt.nodes.new("ShaderNodeMath")
         weight.name = f"DI Sun Disc {l} strength"
         weight.operation = "MULTIPLY"
-        nt.links.new(inside.outputs[0], weight.inputs[0])
+        nt.links.new(profile.outputs[0], weight.inputs[0])
         _key_socket(nt, weight, 1, 0, every, strength[:, l])
         scaled = nt.nodes.new("ShaderNodeVectorMath")
         scaled.name = f"DI Sun Disc {l} colour"

@@ -7,7 +7,7 @@ import numpy as np
 _c_double_p = ctypes.POINTER(ctypes.c_double)
 _c_int32_p = ctypes.POINTER(ctypes.c_int32)
 
-ABI_VERSION = 4
+ABI_VERSION = 5
 METRIC_CODES = {"dense": 0, "euclidean": 1, "sphere": 2, "torus": 3}
 STATUS_NAMES = {0: "optimal", 1: "iteration_limit", 2: "time_limit", 3: "cancelled",
                 -1: "input_error", -2: "out_of_memory", -3: "internal_error"}
@@ -32,6 +32,15 @@ class _Request(ctypes.Structure):
         ("guide", _c_double_p),
         ("warm_source", _c_int32_p), ("warm_target", _c_int32_p), ("warm_mass", _c_double_p),
         ("warm_count", ctypes.c_int64),
+    ]
+
+
+class _GaussRequest(ctypes.Structure):
+    _fields_ = [
+        ("dim", ctypes.c_int32), ("metric", ctypes.c_int32),
+        ("kernels", ctypes.c_int64), ("points", ctypes.c_int64),
+        ("centers", _c_double_p), ("sigma", _c_double_p), ("weight", _c_double_p), ("query", _c_double_p),
+        ("cutoff", ctypes.c_double), ("threads", ctypes.c_int32),
     ]
 
 
@@ -84,6 +93,8 @@ def library():
         lib.di_control_phase.restype = ctypes.c_int32
         lib.di_solve.argtypes = [ctypes.POINTER(_Request), ctypes.POINTER(_Result), ctypes.c_void_p]
         lib.di_solve.restype = ctypes.c_int32
+        lib.di_gaussian_sum.argtypes = [ctypes.POINTER(_GaussRequest), _c_double_p, ctypes.c_char_p, ctypes.c_int32]
+        lib.di_gaussian_sum.restype = ctypes.c_int32
         _lib = lib
         return lib
 
@@ -153,3 +164,21 @@ def solve(a, b, metric, x, y, cost, periods, p, max_iterations, max_seconds, thr
         "u": u, "v": v, "cost": float(res.cost),
         "iterations": int(res.iterations), "rounds": int(res.rounds), "warm_started": bool(res.warm_started),
     }
+
+
+def gaussian_sum(centers, sigma, weight, query, cutoff, metric, threads=0):
+    """sum_i weight_i exp(-d(c_i, q)^2 / 2 sigma_i^2) over d <= cutoff sigma_i at every query
+    point (metric 'euclidean' or 'sphere'), on validated float64 arrays. Returns (values,
+    None) or (None, (status, message))."""
+    lib = library()
+    centers, query = np.ascontiguousarray(centers, np.float64), np.ascontiguousarray(query, np.float64)
+    sigma, weight = np.ascontiguousarray(sigma, np.float64), np.ascontiguousarray(weight, np.float64)
+    out = np.empty(query.shape[0], np.float64)
+    err = ctypes.create_string_buffer(512)
+    req = _GaussRequest(centers.shape[1], METRIC_CODES[metric], centers.shape[0], query.shape[0],
+                        _ptr(centers, ctypes.c_double), _ptr(sigma, ctypes.c_double), _ptr(weight, ctypes.c_double),
+                        _ptr(query, ctypes.c_double), float(cutoff), int(threads))
+    code = lib.di_gaussian_sum(ctypes.byref(req), _ptr(out, ctypes.c_double), err, len(err))
+    if code < 0:
+        return None, (STATUS_NAMES.get(code, "internal_error"), err.value.decode("utf-8", "replace"))
+    return out, None

@@ -8,8 +8,10 @@ LIGHT_COUNT = 64
 # Brightest pixels covering this solid angle (steradians, a ~4.5 degree cap) are the
 # concentrated part of a map: the sun (envmap.split_concentrated).
 CONCENTRATED_SOLID_ANGLE = 0.02
-# Discs the visible sun of each map is made of (its concentrated light, split like lamps).
-SUN_DISCS = 4
+# The visible sun of each map: its concentrated light split into this many lights, which
+# merge into one disc per source when within SUN_SOURCE_DEG of each other.
+SUN_DISCS = 8
+SUN_SOURCE_DEG = 10.0
 # Stipples per image and Lloyd iterations of weighted Voronoi stippling.
 STIPPLE_COUNT = 4000
 LLOYD_ITERATIONS = 30

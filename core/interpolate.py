@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import sparse
 
-from . import transport
+from . import _native, transport
 from .errors import InterpolationError
 from .manifold import make_manifold
 from .progress import check_cancel, report
@@ -336,14 +336,26 @@ class DisplacementInterpolation:
                          np.concatenate(bd).astype(int))
 
     def evaluate(self, t, points, cutoff=7.0, chunk=4000):
-        """h_t at the query points (kernels truncated at cutoff * sigma, KD-tree search)."""
+        """h_t at the query points: the sum of the advected particles' Gaussians, each
+        truncated at cutoff * sigma. On R^n and the sphere the native Gaussian sum visits only
+        the query points within each kernel's reach (O((N + K) x support)); on the torus a
+        k-d tree over the particles does the same in numpy."""
         self._check_t(t)
         q = self._points(points, "points") if np.ndim(points) > 1 or np.size(points) > 1 else np.atleast_2d(points)
         if self.method == "inverse_cdf":
             return self._evaluate_cdf(t, q[:, 0])
         part = self.particles(t)
-        out = np.zeros(q.shape[0])
         live = np.flatnonzero(part.mass > 0)
+        weight = part.mass[live] * part.sign[live] * self.manifold.kernel_normalization(part.sigma[live], q.shape[1])
+        if self.manifold.name in ("euclidean", "sphere") and q.shape[1] <= 8:
+            out, failure = _native.gaussian_sum(part.centers[live], part.sigma[live], weight, q, cutoff,
+                                                self.manifold.name)
+            if failure is None:
+                return out
+            if failure[0] != "input_error":
+                raise RuntimeError(f"native gaussian sum failed: {failure[1]}")
+            # a query grid too fine for the memory: the k-d tree path below
+        out = np.zeros(q.shape[0])
         for lo in range(0, live.size, chunk):
             idx = live[lo:lo + chunk]
             K = kernel_values(self.manifold, part.centers[idx], part.sigma[idx], q, cutoff)

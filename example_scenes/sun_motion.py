@@ -71,14 +71,14 @@ def crossfade_paths(sets):
                              np.concatenate([s.channel for s in sets]))
 
 
-def animate(scene, maps, frames, lights):
+def animate(scene, maps, frames, lights, visible_sky="SUN_DISCS"):
     """Our lamps (the add-on, from its list) and the cross-fade control beside them."""
     st = scene.di_settings
     st.envmaps.clear()
     for path, frame in zip(maps, frames):
         bpy.ops.di.list_add(target="MAPS", filepath=path, frame=frame)
     t0 = time.perf_counter()
-    assert bpy.ops.di.animate_envmaps(count=lights) == {"FINISHED"}
+    assert bpy.ops.di.animate_envmaps(count=lights, visible_sky=visible_sky) == {"FINISHED"}
     print(f"[sun_motion] animate_envmaps: {time.perf_counter() - t0:.2f} s", flush=True)
     envmap, sun_lamps = common.module("core.envmap"), common.module("addon.sun_lamps")
     sets = [envmap.extract_lights(envmap.validate(envmap.load(p))[0], lights) for p in maps]
@@ -176,6 +176,35 @@ def day(args, out):
                                  title="day: three baked skies as keys (morning, noon, evening)")
     common.write_png(os.path.join(out, "day_comparison.png"), sheet)
     print(f"[sun_motion] wrote {out}/day_comparison.png and day_animation.mp4")
+    sky_shots(args, out, scene, maps, frames)
+
+
+def sky_shots(args, out, scene, maps, frames):
+    """The sun in frame: a low camera looking past the sundial towards the morning sky. Ours:
+    the sun disc climbs from its morning place; the cross-fade of the maps: the morning sun
+    stays where it was and fades while the noon sun (out of frame) fades in."""
+    cam = bpy.data.objects.new("Sky Camera", bpy.data.cameras.new("Sky Camera"))
+    cam.data.lens = 14
+    scene.collection.objects.link(cam)
+    import mathutils
+    cam.location = (7.5, -2.7, 1.2)
+    look = mathutils.Vector((np.cos(np.radians(150)), np.sin(np.radians(150)), np.tan(np.radians(22))))
+    cam.rotation_euler = look.to_track_quat("-Z", "Y").to_euler()
+    keep = scene.camera
+    scene.camera = cam
+    shots = [frames[0], (frames[0] + frames[1]) // 2, frames[1]]
+    rows, titles = [], []
+    for view, title in (("SUN_DISCS", "ours: the sun moves"), ("CROSSFADE", "cross-fade of the maps")):
+        animate(scene, maps, frames, args.lights, visible_sky=view)
+        show(scene, "ours")
+        rows.append([common.render_frame(scene, int(f), os.path.join(out, f"sky_{view.lower()}_{f:03d}.png"))
+                     for f in shots])
+        titles.append(title)
+    scene.camera = keep
+    sheet = common.contact_sheet(rows, row_titles=titles, column_titles=[f"frame {f}" for f in shots],
+                                 title="the sun in frame (morning to noon)")
+    common.write_png(os.path.join(out, "day_sky.png"), sheet)
+    print(f"[sun_motion] wrote {out}/day_sky.png")
 
 
 def bundled(args, out):

@@ -16,7 +16,7 @@ MAPS = [os.path.join(WORLD, "sunrise.exr"), os.path.join(WORLD, "sunset.exr")]
 
 # Mean absolute pixel error on the lit geometry, relative to its mean brightness, of a
 # 64 x 40 Cycles render at 64 spp (noise included), against the same scene lit by the map.
-# Linear EXR, Standard view. Measured on bpy 4.5: 1.7 % for 64 lamps, 2.0 % for hybrid
+# Linear EXR, Standard view. Measured on bpy 5.3: 1.9 % for 64 lamps, 2.1 % for hybrid
 # (16 lamps + residual world); the sunset lamps against the sunrise map: 35 %.
 RENDER_ERROR_ALL_LAMPS = 0.05
 RENDER_ERROR_HYBRID = 0.05

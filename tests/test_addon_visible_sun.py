@@ -43,10 +43,11 @@ def disc_sockets(world):
     count = len([n for n in nt.nodes if n.name.endswith(" direction") and n.name.startswith("DI Sun Disc")])
     out = []
     for l in range(count):
-        cos_half = nt.nodes[f"DI Sun Disc {l} inside"].inputs[1].default_value
+        sharpness = nt.nodes[f"DI Sun Disc {l} sharpness"].inputs[1].default_value
+        assert nt.nodes[f"DI Sun Disc {l} sharpness"].inputs[2].default_value == -sharpness
         strength = nt.nodes[f"DI Sun Disc {l} strength"].inputs[1].default_value
         color = np.array(nt.nodes[f"DI Sun Disc {l} colour"].inputs[0].default_value)
-        out.append((cos_half, strength, color))
+        out.append((sharpness, strength, color))
     return out
 
 
@@ -58,9 +59,10 @@ def test_disc_energy_is_the_concentrated_energy_and_linear(skies):
     for frame in (1, 6, 11, 17, 21):
         bpy.context.scene.frame_set(frame)
         discs = disc_sockets(world)
-        assert 4 <= len(discs) <= 7  # 4 discs a map, paired: at most 4 + 4 - 1 paths
-        # radiance x solid angle (2 pi (1 - cos r)) of every disc, summed: W/m^2 per channel
-        energy = sum(strength * color * 2 * np.pi * (1 - cos_half) for cos_half, strength, color in discs)
+        assert len(discs) == 1  # one sun in each sky (its aureole merged into it): one disc
+        # radiance x the integral of the profile exp(-(1 - cos) k) over the sphere, 2 pi / k
+        # (1 - exp(-2 k)), summed over the discs: W/m^2 per channel
+        energy = sum(strength * color * 2 * np.pi / k * (1 - np.exp(-2 * k)) for k, strength, color in discs)
         t = (frame - 1) / 20
         assert np.allclose(energy, (1 - t) * conc[0] + t * conc[1], rtol=1e-6, atol=0), frame  # float32 sockets
     # The lamps hide from glossy rays (the world shows the sun there); in the cross-fade view they do not.

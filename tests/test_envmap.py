@@ -252,3 +252,31 @@ def test_split_concentrated_is_exact_and_keeps_the_sun():
     assert np.degrees(np.arctan2(np.linalg.norm(np.cross(strongest, sun)), strongest @ sun)) < 1.0
     with pytest.raises(em.EnvmapError, match="solid_angle"):
         em.split_concentrated(img, 0.0)
+
+
+def test_visible_sun_has_one_disc_per_source_and_all_the_concentrated_energy():
+    """A sun with an aureole is one disc; two studio lamps 40 degrees apart are two; a map
+    without concentrated light has none (the camera then sees the maps)."""
+    h = 128
+    dirs = em.pixel_directions(h, 2 * h)
+    sun_dir = from_az_el(30, 25)
+    sky = np.full((h, 2 * h, 3), 0.3)
+    angle = np.degrees(np.arccos(np.clip(dirs @ sun_dir, -1, 1)))
+    sky += (5000.0 * (angle < 1.0) + 40.0 * np.exp(-angle / 2.0))[..., None] * np.array([1.0, 0.9, 0.7])
+    studio = np.full((h, 2 * h, 3), 0.2)
+    for az in (0, 40):
+        studio[(dirs @ from_az_el(az, 30)) > np.cos(np.radians(3))] = 800.0
+    overcast = np.full((h, 2 * h, 3), 1.0)
+    vis = em.visible_sun([sky, studio])
+    assert vis.discs.lamps == 2  # the one sun splits towards the two lamps
+    one = em.visible_sun([sky, sky * 1.5])
+    assert one.discs.lamps == 1
+    d = one.discs.at(0.0).directions[0]
+    assert np.degrees(np.arccos(np.clip(d @ sun_dir, -1, 1))) < 0.5
+    conc = em.map_energy(em.split_concentrated(sky)[0])
+    assert np.allclose(one.discs.at(0.0).total_power(), conc, rtol=1e-12)
+    assert np.allclose(one.discs.at(0.5).total_power(), 1.25 * conc, rtol=1e-12)
+    assert np.allclose(one.residuals[0] + em.split_concentrated(sky)[0], em.validate(sky)[0], rtol=1e-12)
+    two = em.visible_sun([studio, studio[:, ::-1].copy()])
+    assert two.discs.lamps >= 2
+    assert em.visible_sun([sky, overcast]).discs is None

@@ -12,7 +12,7 @@ angles, validation), ``lights`` (median cut, the concentrated part, irradiance m
 from ..errors import EnvmapError
 from .geometry import LUMA, direction_to_uv, map_energy, pixel_directions, pixel_solid_angles, validate
 from .lights import (Lights, dominant_direction, extract_lights, fibonacci_sphere, irradiance, irradiance_error,
-                     map_irradiance, split_concentrated)
+                     map_irradiance, merge_close, split_concentrated)
 from .paths import LightPaths, VisibleSun, interpolate_lights, interpolate_sequence, strength_and_color, visible_sun
 from .reading import load
 from .rig import disc_rotation_keys, great_circle_keys, quat_between_z, sun_direction_from_keys, sun_rotation_keys
@@ -21,4 +21,4 @@ __all__ = ["EnvmapError", "LUMA", "Lights", "LightPaths", "direction_to_uv", "do
            "fibonacci_sphere", "interpolate_lights", "interpolate_sequence", "irradiance", "irradiance_error", "load",
            "map_energy", "map_irradiance", "pixel_directions", "pixel_solid_angles", "quat_between_z",
            "split_concentrated", "strength_and_color", "sun_direction_from_keys", "sun_rotation_keys", "validate",
-           "disc_rotation_keys", "great_circle_keys", "visible_sun", "VisibleSun"]
+           "disc_rotation_keys", "great_circle_keys", "visible_sun", "VisibleSun", "merge_close"]

@@ -94,9 +94,18 @@ def _regions_to_lights(regions, energy_rgb, weight, dirs, omega, channel):
     # A region with no weight keeps its geometric centre.
     centre = dirs[(r0 + r1 - 1) // 2, (c0 + c1 - 1) // 2]
     d = np.where(norm > 1e-300, d / np.maximum(norm, 1e-300), centre)
-    # Angular diameter of a disc with the region's solid angle: shadows as soft as the region.
-    angle = 2.0 * np.arccos(np.clip(1.0 - solid / (2.0 * np.pi), -1.0, 1.0))
-    return Lights(d, rgb, angle, np.full(len(regions), channel))
+    # Angular size: a disc as spread as the light's energy is. A uniform disc of radius R has
+    # a mean squared angle R^2 / 2 about its centre, so R = sqrt(2) x the energy's RMS angle
+    # (1 - cos theta ~ theta^2 / 2). A sky region lit evenly gets about its own size (soft
+    # shadows); a sun inside a big, otherwise dark region gets the sun's size. At least one
+    # pixel across; a region with no energy keeps the disc of its solid angle.
+    spread = box((weight * (1.0 - np.sum(dirs * d[label], axis=-1)))[..., None])[:, 0]
+    total = box(weight[..., None])[:, 0]
+    rms = np.sqrt(2.0 * np.maximum(spread, 0.0) / np.maximum(total, 1e-300))
+    region_disc = np.arccos(np.clip(1.0 - solid / (2.0 * np.pi), -1.0, 1.0))
+    pixel = np.sqrt(omega.max() / np.pi)
+    radius = np.where(total > 0, np.minimum(np.maximum(np.sqrt(2.0) * rms, pixel), region_disc), region_disc)
+    return Lights(d, rgb, 2.0 * radius, np.full(len(regions), channel))
 
 
 def extract_lights(image, count=defaults.LIGHT_COUNT, mode="luminance", *, name="environment map", progress=None, cancel=None):
@@ -218,6 +227,41 @@ def irradiance_error(image, lights, normals=400):
     est = irradiance(lights.directions, lights.rgb_power, nrm) @ LUMA
     return float(np.sqrt(np.mean((est - ref) ** 2)) / np.sqrt(np.mean(ref ** 2)))
 
+
+
+def merge_close(lights, within_deg=10.0, negligible=1e-3):
+    """Lights within ``within_deg`` of a brighter one merge into it: one light per source
+    (a sun and its aureole), with the summed power, the power-weighted direction and a disc
+    as spread as all of them (the RMS angle about the new centre of the members' own spread
+    and offsets). Lights of one colour channel merge only with their channel. A light with
+    less than ``negligible`` of the total power joins the nearest source, wherever it is, so
+    stray specks do not become sources of their own (the power stays exact)."""
+    power = lights.rgb_power.sum(axis=1)
+    order = np.argsort(-power, kind="stable")
+    group = np.full(lights.count, -1)
+    heads = []
+    cos_within = np.cos(np.radians(within_deg))
+    small = power < negligible * power.sum()
+    for i in order:
+        near = [(lights.directions[h] @ lights.directions[i], g) for g, h in enumerate(heads)
+                if lights.channel[h] == lights.channel[i]]
+        best = max(near) if near else None
+        if best is not None and (best[0] >= cos_within or small[i]):
+            group[i] = best[1]
+        else:
+            group[i] = len(heads)
+            heads.append(i)
+    count = len(heads)
+    rgb = np.stack([np.bincount(group, weights=lights.rgb_power[:, c], minlength=count) for c in range(3)], 1)
+    w = np.bincount(group, weights=power, minlength=count)
+    d = np.stack([np.bincount(group, weights=power * lights.directions[:, c], minlength=count) for c in range(3)], 1)
+    norm = np.linalg.norm(d, axis=1, keepdims=True)
+    d = np.where(norm > 1e-300, d / np.maximum(norm, 1e-300), lights.directions[heads])
+    offset2 = 2.0 * (1.0 - np.clip(np.sum(lights.directions * d[group], axis=1), -1.0, 1.0))  # theta^2
+    own2 = 0.5 * (0.5 * lights.angle) ** 2       # a disc of radius R: mean theta^2 = R^2 / 2
+    rms2 = np.bincount(group, weights=power * (own2 + offset2), minlength=count) / np.maximum(w, 1e-300)
+    angle = 2.0 * np.sqrt(2.0 * rms2)
+    return Lights(d, rgb, angle, lights.channel[heads])
 
 
 def dominant_direction(lights, within_deg=8.0):

@@ -8,7 +8,7 @@ from .. import defaults, transport
 from ..manifold import Sphere
 from ..progress import check_cancel, report
 from .geometry import LUMA, map_energy
-from .lights import Lights, extract_lights, split_concentrated
+from .lights import Lights, extract_lights, merge_close, split_concentrated
 from ..errors import EnvmapError
 
 
@@ -186,12 +186,13 @@ class VisibleSun:
     discs: "LightPaths | None"  # None when a key has no concentrated light (then show the maps)
 
 
-def visible_sun(images, *, solid_angle=defaults.CONCENTRATED_SOLID_ANGLE, count=defaults.SUN_DISCS, names=None,
-                max_seconds=None, progress=None, cancel=None):
+def visible_sun(images, *, solid_angle=defaults.CONCENTRATED_SOLID_ANGLE, count=defaults.SUN_DISCS,
+                within_deg=defaults.SUN_SOURCE_DEG, names=None, max_seconds=None, progress=None, cancel=None):
     """The visible sky between maps: the concentrated part of each map (``split_concentrated``)
-    split into ``count`` discs, paired across keys by optimal transport on the sphere like
-    the lamps, and the residual skies (smooth: they cross-fade without a double sun).
-    concentrated + residual is each map exactly."""
+    split into ``count`` lights that merge into one disc per source (within ``within_deg``:
+    a sun and its aureole are one disc, two studio lamps two), paired across keys by optimal
+    transport on the sphere like the lamps; and the residual skies (smooth: they cross-fade
+    without a double sun). concentrated + residual is each map exactly."""
     names = names or [f"map {k + 1}" for k in range(len(images))]
     residuals, sets = [], []
     for img, name in zip(images, names):
@@ -203,7 +204,7 @@ def visible_sun(images, *, solid_angle=defaults.CONCENTRATED_SOLID_ANGLE, count=
         if not map_energy(conc).sum() > 1e-9 * map_energy(img).sum():
             sets = None
         elif sets is not None:
-            sets.append(extract_lights(conc, count, name=name))
+            sets.append(merge_close(extract_lights(conc, count, name=name), within_deg))
     report(progress, "visible sun", None, f"{count} sun discs per map" if sets else "no concentrated light")
     discs = interpolate_sequence(sets, max_seconds=max_seconds, progress=progress, cancel=cancel) if sets else None
     return VisibleSun(residuals, discs)

@@ -5,11 +5,12 @@
 #include <new>
 
 #include "costs.hpp"
+#include "gauss.hpp"
 #include "network_simplex.hpp"
 
 #include "capi.h"
 
-int32_t di_abi_version() { return 4; }
+int32_t di_abi_version() { return 5; }
 
 void* di_control_new() { return new (std::nothrow) di::Control(); }
 void di_control_free(void* c) { delete static_cast<di::Control*>(c); }
@@ -21,11 +22,13 @@ int32_t di_control_phase(void* c) { return static_cast<di::Control*>(c)->phase.l
 
 namespace {
 
-void set_error(di_result* out, const char* msg) {
-  if (!out->error || out->error_size <= 0) return;
-  std::strncpy(out->error, msg, out->error_size - 1);
-  out->error[out->error_size - 1] = '\0';
+void copy_message(char* buffer, int32_t size, const char* msg) {
+  if (!buffer || size <= 0) return;
+  std::strncpy(buffer, msg, size - 1);
+  buffer[size - 1] = '\0';
 }
+
+void set_error(di_result* out, const char* msg) { copy_message(out->error, out->error_size, msg); }
 
 template <class Cost, class Make>
 int32_t run(Make make, const di_request* rq, di_result* out, di::Control* ctl) {
@@ -129,6 +132,32 @@ int32_t di_solve(const di_request* rq, di_result* out, void* control) {
     set_error(out, e.what());
   } catch (...) {
     set_error(out, "unknown native error");
+  }
+  return -3;
+}
+
+int32_t di_gaussian_sum(const di_gauss_request* rq, double* out, char* error, int32_t error_size) {
+  try {
+    if (rq->kernels < 0 || rq->points < 0 || !(rq->cutoff > 0) || (rq->metric != DI_EUCLIDEAN && rq->metric != DI_SPHERE))
+      throw di::InputError("gaussian sum: bad sizes, cutoff or metric");
+    for (int64_t i = 0; i < rq->kernels; ++i)
+      if (!(rq->sigma[i] > 0) || !std::isfinite(rq->sigma[i]) || !std::isfinite(rq->weight[i]))
+        throw di::InputError("gaussian sum: widths must be finite and > 0, weights finite");
+    di::GaussRequest g{rq->dim, rq->metric == DI_SPHERE, rq->kernels, rq->points, rq->centers, rq->sigma,
+                       rq->weight, rq->query, rq->cutoff, rq->threads};
+    di::gaussian_sum(g, out);
+    return 0;
+  } catch (const di::InputError& e) {
+    copy_message(error, error_size, e.what());
+    return -1;
+  } catch (const std::invalid_argument& e) {
+    copy_message(error, error_size, e.what());
+    return -1;
+  } catch (const std::bad_alloc&) {
+    copy_message(error, error_size, "out of memory in the gaussian sum");
+    return -2;
+  } catch (const std::exception& e) {
+    copy_message(error, error_size, e.what());
   }
   return -3;
 }

@@ -75,7 +75,22 @@ struct di_result {
   int32_t error_size;
 };
 
-/* 4 for this layout of di_request/di_result; callers check it before anything else. */
+/* Sums of truncated Gaussians at many query points (displacement interpolation's evaluation):
+ * out[q] = sum_i weight[i] exp(-d(centers_i, query_q)^2 / (2 sigma_i^2)) over d <= cutoff
+ * sigma_i, d Euclidean in R^dim (metric DI_EUCLIDEAN) or great-circle between unit vectors
+ * (DI_SPHERE). O((points + kernels) x support). */
+struct di_gauss_request {
+  int32_t dim, metric;
+  int64_t kernels, points;
+  const double* centers;    /* kernels * dim */
+  const double* sigma;      /* kernels, > 0 */
+  const double* weight;     /* kernels (any normalisation folded in) */
+  const double* query;      /* points * dim */
+  double cutoff;            /* > 0 */
+  int32_t threads;          /* 0: all hardware threads */
+};
+
+/* 5 for this layout of di_request/di_result/di_gauss_request; callers check it first. */
 DI_API int32_t di_abi_version(void);
 
 /* A control block for one solve at a time: cancel flag and progress counters, safe to use
@@ -91,6 +106,9 @@ DI_API int32_t di_control_phase(void* control); /* 0 setup, 1 shortlist, 2 pivot
 /* Solve the transportation problem exactly. The solve ends only when a pricing pass over
  * all n * m pairs finds no violated dual constraint, so an optimal result is certified. */
 DI_API int32_t di_solve(const struct di_request* request, struct di_result* result, void* control);
+
+/* 0, or DI_INPUT_ERROR / DI_OUT_OF_MEMORY / DI_INTERNAL_ERROR with a message in `error`. */
+DI_API int32_t di_gaussian_sum(const struct di_gauss_request* request, double* out, char* error, int32_t error_size);
 
 #ifdef __cplusplus
 }
