@@ -335,7 +335,7 @@ class DisplacementInterpolation:
         return Particles(np.concatenate(cs), np.concatenate(ss), np.concatenate(ms), np.concatenate(sg),
                          np.concatenate(bd).astype(int))
 
-    def evaluate(self, t, points, cutoff=7.0, chunk=4000):
+    def evaluate(self, t, points, cutoff=5.0, chunk=4000):
         """h_t at the query points: the sum of the advected particles' Gaussians, each
         truncated at cutoff * sigma. On R^n and the sphere the native Gaussian sum visits only
         the query points within each kernel's reach (O((N + K) x support)); on the torus a

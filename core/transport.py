@@ -255,7 +255,10 @@ def _multiscale_start(a, b, x, y, metric, p, periods, progress, cancel):
     source's first candidate arcs. This only starts the solve: the fine optimum and its
     certificate over all pairs are the same. Returns (guide, warm arcs).
     """
-    cell_points = CLUSTER_SIZE_EQUAL_MASSES if (a == a[0]).all() and (b == b[0]).all() else CLUSTER_SIZE
+    # Points without mass take no part (RBF weights are often sparse): cells of the others.
+    ia, ib = np.flatnonzero(a > 0), np.flatnonzero(b > 0)
+    a_on, b_on, x_on, y_on = a[ia], b[ib], x[ia], y[ib]
+    cell_points = CLUSTER_SIZE_EQUAL_MASSES if (a_on == a_on[0]).all() and (b_on == b_on[0]).all() else CLUSTER_SIZE
 
     def cells(pts, w):
         emb = np.mod(pts, periods) if metric == "torus" else pts
@@ -270,20 +273,22 @@ def _multiscale_start(a, b, x, y, metric, p, periods, progress, cancel):
             centre = np.where(norm > 1e-12, centre / np.maximum(norm, 1e-300), pts[np.unique(labels, return_index=True)[1]])
         return labels, mass, centre, emb
 
-    lx, ma, cx, ex = cells(x, a)
-    ly, mb, cy, ey = cells(y, b)
+    lx, ma, cx, ex = cells(x_on, a_on)
+    ly, mb, cy, ey = cells(y_on, b_on)
     coarse = solve(ma, mb, cx, cy, metric=metric, p=p, periods=periods, mass_rtol=1.0,
                    progress=progress, cancel=cancel)
-    guide = -coarse.v[ly]
+    guide_on = -coarse.v[ly]
     if metric == "euclidean" and p == 2:
         inflow = np.bincount(coarse.target, weights=coarse.mass, minlength=cy.shape[0])
         back = np.stack([np.bincount(coarse.target, weights=coarse.mass * cx[coarse.source, d], minlength=cy.shape[0])
                          for d in range(cx.shape[1])], 1)
         pre = np.where(inflow[:, None] > 0, back / np.maximum(inflow, 1e-300)[:, None], cy)
         grad = 2.0 * (cy - pre)
-        guide = guide - ((y - cy[ly]) * grad[ly]).sum(1)
-    warm = _refine(x, a, lx, y, b, ly, coarse, ex, ey)
-    return np.ascontiguousarray(guide), warm
+        guide_on = guide_on - ((y_on - cy[ly]) * grad[ly]).sum(1)
+    guide = np.zeros(b.shape[0])
+    guide[ib] = guide_on  # targets without mass are not in the solve
+    src, tgt, flow = _refine(x_on, a_on, lx, y_on, b_on, ly, coarse, ex, ey)
+    return np.ascontiguousarray(guide), (ia[src], ib[tgt], flow)
 
 
 def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost=None,
@@ -380,7 +385,8 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
         y_solve = y
 
     guide = None
-    if multiscale and c is None and warm is None and min(a.shape[0], b.shape[0]) >= MULTISCALE_MIN and sa > 0 and sb > 0:
+    if (multiscale and c is None and warm is None and sa > 0 and sb > 0
+            and min(np.count_nonzero(a), np.count_nonzero(b)) >= MULTISCALE_MIN):
         guide, warm = _multiscale_start(a, b, x, y_solve, metric, p, periods_arr, progress, cancel)
 
     control = _native.Control()

@@ -183,3 +183,31 @@ def test_rbf_fit_residual_on_figure7_inputs():
             # The residual is what it says: recompute it from the weights.
             approx = kernel_values(plane, fit.centers, fit.sigma, pts, 4.0) @ fit.weights
             assert np.linalg.norm(approx - img.ravel()) / np.linalg.norm(img) == pytest.approx(fit.residual, abs=1e-6)
+
+
+@pytest.mark.parametrize("manifold", ["euclidean", "sphere"])
+def test_fast_evaluation_equals_the_direct_sum(manifold, rng):
+    """evaluate() visits only the query points within each kernel's reach; it must equal the
+    O(N K) sum of the same truncated Gaussians over all particles and points."""
+    if manifold == "sphere":
+        x = rng.normal(size=(300, 3))
+        x /= np.linalg.norm(x, axis=1, keepdims=True)
+        f, g = np.exp(4 * x[:, 2]), np.exp(4 * x[:, 0])
+        q = rng.normal(size=(700, 3))
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+    else:
+        x = rng.random((300, 2))
+        f, g = np.exp(-20 * ((x - 0.3) ** 2).sum(1)), np.exp(-20 * ((x - 0.7) ** 2).sum(1))
+        q = rng.random((700, 2)) * 1.2 - 0.1
+    di = DisplacementInterpolation(x, f, x, g, manifold=manifold, neighbor=6)
+    M = Sphere() if manifold == "sphere" else None
+    for t in (0.0, 0.4, 1.0):
+        part = di.particles(t)
+        if M is None:
+            d = np.linalg.norm(q[:, None, :] - part.centers[None], axis=-1)
+        else:
+            d = M.distance(q[:, None, :], part.centers[None])
+        norm = di.manifold.kernel_normalization(part.sigma, q.shape[1])
+        K = np.where(d <= 5.0 * part.sigma, norm * np.exp(-0.5 * (d / part.sigma) ** 2), 0.0)
+        direct = K @ (part.mass * part.sign)
+        assert np.abs(di.evaluate(t, q) - direct).max() <= 1e-12 * np.abs(direct).max()

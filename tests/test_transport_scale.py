@@ -177,7 +177,7 @@ def test_multiscale_start_is_used_and_cuts_pivots(rng):
     chunked_certificate(warm, x, y, a, b)
 
 
-def test_warm_start_from_the_optimum_needs_no_pivot_and_a_bad_one_is_refused(rng):
+def test_warm_start_from_the_optimum_needs_no_pivot_and_any_support_is_safe(rng):
     n, m = 700, 900
     x, y = rng.random((n, 2)), rng.random((m, 2))
     a, b = rng.random(n) + 0.1, rng.random(m) + 0.1
@@ -185,9 +185,14 @@ def test_warm_start_from_the_optimum_needs_no_pivot_and_a_bad_one_is_refused(rng
     opt = tr.solve(a, b, x, y, multiscale=False)
     again = tr.solve(a, b, x, y, warm=(opt.source, opt.target, opt.mass))
     assert again.warm_started and again.iterations == 0 and again.cost == pytest.approx(opt.cost, rel=1e-14)
-    # A support with a cycle (two sources sharing two targets) cannot be a basis: cold start.
+    # A support with a cycle (two sources sharing two targets) and masses that do not fit
+    # the marginals: a spanning tree of it is taken, arcs that cannot carry positive flow
+    # are cut, and the optimum is the same.
     src, tgt, mass = np.r_[opt.source, 0, 1, 0, 1], np.r_[opt.target, 0, 0, 1, 1], np.r_[opt.mass, [1e-3] * 4]
-    bad = tr.solve(a, b, x, y, warm=(src, tgt, mass))
-    assert not bad.warm_started and bad.cost == pytest.approx(opt.cost, rel=1e-12)
+    odd = tr.solve(a, b, x, y, warm=(src, tgt, mass))
+    assert odd.cost == pytest.approx(opt.cost, rel=1e-12)
+    chunked_certificate(odd, x, y, a, b)
+    scrambled = tr.solve(a, b, x, y, warm=(opt.source, rng.permutation(opt.target), opt.mass))
+    assert scrambled.cost == pytest.approx(opt.cost, rel=1e-12)
     with pytest.raises(tr.TransportInputError, match="warm start arcs"):
         tr.solve(a, b, x, y, warm=(np.array([n + 5]), np.array([0]), np.array([1.0])))

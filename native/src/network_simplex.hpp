@@ -294,12 +294,13 @@ class TransportSimplex {
     }
   }
 
-  // A strongly feasible spanning tree from a feasible forest: each component hangs from
-  // the root by one artificial arc that carries its fixed-point rounding residual (a source
-  // -> root arc with positive flow, or a root -> target arc with non-negative flow: zero
-  // flows then all point away from the root). Flows are the forest's, recomputed in exact
-  // integers from the leaves inwards. Returns false (and changes nothing the caller keeps)
-  // when the forest does not give positive integer flows; the solve then starts cold.
+  // A strongly feasible spanning tree from a feasible plan's support: each component hangs
+  // from the root by one artificial arc that carries its fixed-point rounding residual (a
+  // source -> root arc with positive flow, or a root -> target arc with non-negative flow:
+  // zero flows then all point away from the root). Flows are recomputed in exact integers
+  // from the leaves inwards along a BFS tree of each component; where a node cannot pass a
+  // positive flow on (tiny masses next to dropped noise) its arc is cut and both parts hang
+  // from the root. Returns false after too many cuts; the solve then starts cold.
   bool warm_start(const std::vector<WarmArc>& warm, const std::vector<int64_t>& supply,
                   const std::vector<int64_t>& demand) {
     const int32_t nodes = root_;
@@ -317,53 +318,79 @@ class TransportSimplex {
     std::vector<int32_t> adj(start[nodes]), fill(start.begin(), start.end() - 1);
     for (const WarmArc& w : warm)
       if (w.mass > floor) adj[fill[w.i]++] = ns_ + w.j, adj[fill[ns_ + w.j]++] = w.i;
+    std::vector<char> cut(adj.size(), 0);  // arcs removed where the integer flows did not fit
+    auto remove_arc = [&](int32_t u, int32_t v) {
+      for (int32_t e = start[u]; e < start[u + 1]; ++e)
+        if (adj[e] == v) cut[e] = 1;
+      for (int32_t e = start[v]; e < start[v + 1]; ++e)
+        if (adj[e] == u) cut[e] = 1;
+    };
     auto marginal = [&](int32_t v) { return v < ns_ ? supply[v] : demand[v - ns_]; };
-    std::vector<int32_t> bfs_parent(nodes, -2), order;
+    std::vector<int32_t> bfs_parent(nodes, -2), order, comp;
     std::vector<int64_t> rem(nodes), arc_flow(nodes, 0);
     order.reserve(nodes);
-    std::vector<int32_t> comp;
-    for (int32_t seed = 0; seed < nodes; ++seed) {
-      if (bfs_parent[seed] != -2) continue;
-      // The component and its imbalance (fixed-point rounding of the two sides).
-      comp.clear();
-      comp.push_back(seed);
-      bfs_parent[seed] = -1;
-      int64_t delta = 0;
-      for (size_t h = 0; h < comp.size(); ++h) {
-        const int32_t v = comp[h];
-        delta += v < ns_ ? marginal(v) : -marginal(v);
-        for (int32_t e = start[v]; e < start[v + 1]; ++e)
-          if (bfs_parent[adj[e]] == -2) bfs_parent[adj[e]] = -1, comp.push_back(adj[e]);
+    int64_t cuts = 0;
+    std::vector<int32_t> pending;
+    for (int32_t first_seed = 0; first_seed < nodes; ++first_seed) {
+      pending.push_back(first_seed);
+      while (!pending.empty()) {
+        const int32_t seed = pending.back();
+        pending.pop_back();
+        if (bfs_parent[seed] != -2) continue;
+        // The component of the seed and its imbalance (fixed-point rounding of the sides).
+        comp.clear();
+        comp.push_back(seed);
+        bfs_parent[seed] = -1;
+        int64_t delta = 0;
+        for (size_t h = 0; h < comp.size(); ++h) {
+          const int32_t v = comp[h];
+          delta += v < ns_ ? marginal(v) : -marginal(v);
+          for (int32_t e = start[v]; e < start[v + 1]; ++e)
+            if (!cut[e] && bfs_parent[adj[e]] == -2) bfs_parent[adj[e]] = -1, comp.push_back(adj[e]);
+        }
+        // It hangs from the root through its largest node of the side the residual needs.
+        int32_t attach = -1;
+        for (int32_t v : comp)
+          if ((delta > 0) == (v < ns_) && (attach < 0 || marginal(v) > marginal(attach))) attach = v;
+        if (attach < 0) return false;
+        const size_t first = order.size();
+        order.push_back(attach);
+        for (int32_t v : comp) bfs_parent[v] = -3;
+        bfs_parent[attach] = -1;
+        for (size_t h = first; h < order.size(); ++h) {
+          const int32_t v = order[h];
+          for (int32_t e = start[v]; e < start[v + 1]; ++e)
+            if (!cut[e] && bfs_parent[adj[e]] == -3) bfs_parent[adj[e]] = v, order.push_back(adj[e]);
+        }
+        // A support with cycles still gives a spanning tree here (the BFS tree): the arcs it
+        // leaves out are simply not in the basis.
+        for (int32_t v : comp) rem[v] = marginal(v);
+        int32_t failed = -1;
+        for (size_t h = order.size(); h-- > first + 1;) {
+          const int32_t v = order[h];
+          if (rem[v] <= 0) {
+            failed = v;
+            break;
+          }
+          arc_flow[v] = rem[v];
+          rem[bfs_parent[v]] -= rem[v];
+        }
+        if (failed < 0) {
+          arc_flow[attach] = rem[attach];  // >= 0 (> 0 for a source): the component's residual
+          continue;
+        }
+        // The flows below this node do not fit it (small masses next to dropped noise): cut
+        // its arc to the parent and do the component again, as two.
+        if (++cuts > 1000) return false;
+        remove_arc(failed, bfs_parent[failed]);
+        order.resize(first);
+        for (int32_t v : comp) bfs_parent[v] = -2;
+        pending.push_back(failed);
+        pending.push_back(seed);
       }
-      int32_t attach = -1;
-      for (int32_t v : comp)
-        if ((delta > 0) == (v < ns_)) { attach = v; break; }
-      if (attach < 0) return false;
-      // BFS from the attaching node, then flows from the leaves in.
-      const size_t first = order.size();
-      order.push_back(attach);
-      for (int32_t v : comp) bfs_parent[v] = -3;
-      bfs_parent[attach] = -1;
-      for (size_t h = first; h < order.size(); ++h) {
-        const int32_t v = order[h];
-        for (int32_t e = start[v]; e < start[v + 1]; ++e)
-          if (bfs_parent[adj[e]] == -3) bfs_parent[adj[e]] = v, order.push_back(adj[e]);
-      }
-      if (order.size() - first != comp.size()) return false;  // not a tree (a cycle)
-      for (int32_t v : comp) rem[v] = marginal(v);
-      for (size_t h = order.size(); h-- > first + 1;) {
-        const int32_t v = order[h];
-        if (rem[v] <= 0) return false;
-        arc_flow[v] = rem[v];
-        rem[bfs_parent[v]] -= rem[v];
-      }
-      if (rem[attach] < 0 || (attach < ns_ && rem[attach] == 0)) return false;
-      arc_flow[attach] = rem[attach];
     }
     // Install the tree: the forest's arcs, and one root arc per component.
-    std::fill(first_child_.begin(), first_child_.end(), -1);
-    std::fill(next_sib_.begin(), next_sib_.end(), -1);
-    std::fill(prev_sib_.begin(), prev_sib_.end(), -1);
+    for (int32_t v = 0; v <= root_; ++v) first_child_[v] = next_sib_[v] = prev_sib_[v] = -1;
     for (size_t h = order.size(); h-- > 0;) {
       const int32_t v = order[h];
       link(v, bfs_parent[v] < 0 ? root_ : bfs_parent[v]);

@@ -1,0 +1,49 @@
+"""DOTmark-style problems (bench/dotmark.py: grey images on a grid, masses = intensities,
+squared Euclidean cost): every class against POT at 32^2 and 64^2, and certificates over all
+pairs (every plan entry's slackness, the cost recomputed from the plan) on the classes with
+zero bins and on random masses at 20k."""
+import os
+import sys
+
+import numpy as np
+import ot
+import pytest
+
+from conftest import ROOT
+from displacement_interpolation.core import transport as tr
+from test_transport_scale import chunked_certificate
+
+sys.path.insert(0, os.path.join(ROOT, "bench"))
+import dotmark  # noqa: E402
+
+
+@pytest.mark.parametrize("size", [32, 64])
+@pytest.mark.parametrize("kind", dotmark.CLASSES)
+def test_dotmark_classes_match_pot(kind, size):
+    pts, a, b = dotmark.problem(kind, size)
+    res = tr.solve(a, b, pts, pts)
+    pot = ot.emd2(a, b, ot.dist(pts, pts), numItermax=10**9)
+    assert abs(res.cost - pot) <= 1e-9 * pot, (kind, size, res.cost, pot)
+    if size == 64:
+        # 4096 bins: the multiscale start is used when enough of them carry mass
+        on = min(np.count_nonzero(a), np.count_nonzero(b))
+        assert res.warm_started == (on >= tr.MULTISCALE_MIN)
+        if (a == 0).any() or (b == 0).any():
+            chunked_certificate(res, pts, pts, a, b)
+
+
+def test_shapes_have_many_zero_bins_and_certify():
+    pts, a, b = dotmark.problem("Shapes", 64)
+    assert (a == 0).mean() > 0.5 and (b == 0).mean() > 0.5
+    res = tr.solve(a, b, pts, pts)
+    chunked_certificate(res, pts, pts, a, b)
+
+
+def test_20k_random_masses_certified(rng):
+    n = 20000
+    x, y = rng.random((n, 2)), rng.random((n, 2))
+    a, b = rng.random(n) + 0.01, rng.random(n) + 0.01
+    a, b = a / a.sum(), b / b.sum()
+    res = tr.solve(a, b, x, y)
+    assert res.warm_started
+    chunked_certificate(res, x, y, a, b)
