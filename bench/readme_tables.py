@@ -76,6 +76,35 @@ def transport_table():
          ". Every result of ours passed the independent certificate check.")
 
 
+# Published timings of other exact solvers on DOTmark (their papers, their machines), quoted
+# beside ours; not measured here.
+DOTMARK_ANCHORS = ("Published for comparison (their machines, not measured here): Schmitzer's sparse multiscale "
+                   "solver with LEMON inside, 128 x 128 pairs in 1.0-3.1 s, and GridOT 0.42-0.77 s (Schrieber et al. "
+                   "2017, DOTmark); the paper's own network simplex needed 4 min 14 s for 16k bins (its Table 1).")
+
+
+def dotmark_table():
+    data = load("dotmark", "py311")
+    if data is None:
+        return "(no results yet: run `make bench`)"
+    other = {(r["class"], r["size"]): r for r in (load("dotmark", "py313") or {}).get("rows", [])}
+    lines = ["| class | n × n | zero bins | ours 1 thread s | ours 2 threads s | pivots | rounds | cert | POT `emd` s "
+             "| speed-up (1 thread) | cost rel. diff | 3.13: 1 / 2 threads s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        o1, o2, pot = r["ours_1t"], r["ours_2t"], r.get("pot_emd")
+        o = other.get((r["class"], r["size"]))
+        py313 = f"{sec(o['ours_1t']['min'])} / {sec(o['ours_2t']['min'])}" if o else "–"
+        lines.append(f"| {r['class']} | {r['size']}² | {num(r['zero_bins'])} | {sec(o1['min'])} | {sec(o2['min'])} | "
+                     f"{num(o1['pivots'])} | {o1['rounds']} | {min(o1['certificate_worst'], o2['certificate_worst']):.0e} | "
+                     f"{sec(pot and pot['seconds'])} | {ratio(pot and pot['seconds'] / o1['min'])} | "
+                     f"{'–' if not pot else f'{r['cost_rel_diff']:.0e}'} | {py313} |")
+    failures = data.get("certificate_failures") or []
+    return "\n".join(lines) + f"\n\nFrom {provenance(data, 'dotmark-py311.json')}; min over the runs up to 128², one run at 256²" + \
+        (". Certificate failures: " + "; ".join(failures) if failures else ", every certificate checked.") + \
+        "\n\n" + DOTMARK_ANCHORS
+
+
 def interpolate_table():
     runs = {env: load("interpolate", env) for env in ENVS}
     base = runs["py311"] or runs["py313"]
@@ -134,8 +163,8 @@ def stipple_table():
     return "\n".join(lines) + "\n\nMedian over the runs, from " + provenance(d, "stipples_envmaps-<env>.json") + "."
 
 
-TABLES = {"transport": transport_table, "interpolate": interpolate_table, "render": render_table,
-          "stipples": stipple_table}
+TABLES = {"transport": transport_table, "dotmark": dotmark_table, "interpolate": interpolate_table,
+          "render": render_table, "stipples": stipple_table}
 
 
 def main():

@@ -6,14 +6,14 @@ import subprocess
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-BENCHES = ["transport.py", "interpolate.py", "render_lamps.py", "stipples_envmaps.py"]
+BENCHES = ["transport.py", "dotmark.py", "interpolate.py", "render_lamps.py", "stipples_envmaps.py"]
 
 
 def main():
     failed = []
     for name in BENCHES:
         print(f"== {name} (Python {sys.version.split()[0]})", flush=True)
-        if subprocess.run([sys.executable, os.path.join(HERE, name), *sys.argv[1:]]).returncode != 0:
+        if subprocess.run([sys.executable, os.path.join(HERE, name)]).returncode != 0:
             failed.append(name)
     if failed:
         raise SystemExit(f"benchmarks failed: {', '.join(failed)}")
