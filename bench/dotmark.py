@@ -86,7 +86,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", type=int, nargs="+", default=[32, 64, 128, 256])
     ap.add_argument("--classes", nargs="+", default=CLASSES)
-    ap.add_argument("--pot-max", type=int, default=128, help="largest side for POT ot.emd (dense)")
+    ap.add_argument("--pot-max", type=int, default=64,
+                    help="largest side for POT ot.emd (dense; on these lattices POT takes up to ~40 s at 64^2)")
     ap.add_argument("--repeats", type=int, default=2)
     args = ap.parse_args()
     rows, broken = [], []

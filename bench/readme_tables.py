@@ -163,7 +163,26 @@ def stipple_table():
     return "\n".join(lines) + "\n\nMedian over the runs, from " + provenance(d, "stipples_envmaps-<env>.json") + "."
 
 
-TABLES = {"transport": transport_table, "dotmark": dotmark_table, "interpolate": interpolate_table,
+def quality_table():
+    runs = {env: load("quality", env) for env in ENVS}
+    if not any(runs.values()):
+        return "(no results yet: run `make bench`)"
+    by = {env: {r["figure"]: r for r in d["rows"]} for env, d in runs.items() if d}
+    figures = list(dict.fromkeys(r["figure"] for d in runs.values() if d for r in d["rows"]))
+    lines = ["| measured | " + " | ".join(ENVS[e] for e in by) + " | bound the tests hold |", "|---|" + "---|" * (len(by) + 1)]
+    for name in figures:
+        cells = []
+        bound = None
+        for b in by.values():
+            r = b.get(name)
+            cells.append("–" if r is None else f"{r['value']:.3g} {r['unit']}".strip())
+            bound = bound or (r and r["test_bound"])
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {'–' if bound is None else f'{bound:g}'} |")
+    d = next(v for v in runs.values() if v)
+    return "\n".join(lines) + "\n\nOne run each, from " + provenance(d, "quality-<env>.json") + "."
+
+
+TABLES = {"quality": quality_table, "transport": transport_table, "dotmark": dotmark_table, "interpolate": interpolate_table,
           "render": render_table, "stipples": stipple_table}
 
 

@@ -164,3 +164,18 @@ def test_every_operator_that_changes_data_is_one_undo_step():
         if issubclass(cls, bpy.types.Operator):
             assert {"REGISTER", "UNDO"} <= set(cls.bl_options), cls.bl_idname
     assert not bpy.ops.ed.undo.poll()  # as said: nothing more to test headless
+
+
+def test_maps_and_images_can_be_dropped_on_the_3d_view_and_the_properties():
+    from displacement_interpolation.addon import lists
+    handler = lists.DI_FH_drop
+    assert handler.bl_import_operator == "di.list_add" and handler.is_registered
+    assert {".exr", ".hdr", ".png", ".jpg"} <= set(handler.bl_file_extensions.split(";"))
+    for area, ok in (("VIEW_3D", True), ("PROPERTIES", True), ("IMAGE_EDITOR", False)):
+        assert handler.poll_drop(SimpleNamespace(area=SimpleNamespace(type=area))) is ok
+    assert handler.poll_drop(SimpleNamespace(area=None)) is False
+    jobs.RUNNING.update(label="x", stage="y", fraction=None, message="")
+    try:
+        assert handler.poll_drop(SimpleNamespace(area=SimpleNamespace(type="VIEW_3D"))) is False
+    finally:
+        jobs.RUNNING.clear()

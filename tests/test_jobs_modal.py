@@ -175,3 +175,24 @@ def test_panels_show_a_progress_bar_while_a_job_runs(windowed):
     jobs.draw_progress(idle)
     assert idle.bars == [] and jobs.RUNNING == {}
     bpy.data.meshes.remove(bpy.data.meshes["DI Test Job Result"])
+
+
+def test_run_from_a_menu_without_a_file_opens_the_file_browser(windowed):
+    """An operator with a file property, invoked (menu, F3) without a path, asks for one;
+    back from the browser, execute() runs the job as from the UI (modal, in a thread)."""
+    class Browse(WarpJob):
+        file_property = "filepath"
+        filepath = ""
+
+    class Manager(FakeWindowManager):
+        def fileselect_add(self, op):
+            self.calls.append("browser")
+
+    op, context = Browse(count=500), fake_context()
+    context.window_manager = Manager()
+    assert op.invoke(context, None) == {"RUNNING_MODAL"}
+    assert context.window_manager.calls == ["browser"] and not op.finished
+    op.filepath = "/picked/in/the/browser.png"
+    assert op.execute(context) == {"RUNNING_MODAL"}  # the modal job starts
+    assert run_modal(op, context, []) == {"FINISHED"} and op.finished
+    bpy.data.meshes.remove(bpy.data.meshes["DI Test Job Result"])

@@ -138,3 +138,16 @@ def test_linux_library_glibc_floor(zips, tmp_path):
     exported = set(re.findall(r"\bDF \.text\s+\S+\s+(?:Base\s+)?(di_\w+)", out))
     assert set(API_SYMBOLS) <= exported, exported
     assert "libstdc++" not in out and "libc++" not in out
+
+
+def test_loader_names_the_platform_when_the_library_is_missing(tmp_path):
+    """A zip made for another platform: the error says which platform and what was found."""
+    import displacement_interpolation_native as native
+    pkg = tmp_path / "displacement_interpolation_native"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text(open(native.__file__).read())
+    (pkg / "di_transport.dll").write_bytes(b"MZ")
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import displacement_interpolation_native as n\n"
+            "try:\n    n.library_path()\nexcept OSError as e:\n    print(e)\n")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True).stdout
+    assert f"no native solver for {sys.platform}" in out and "di_transport.dll" in out and "libdi_transport.so" in out

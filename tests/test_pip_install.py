@@ -35,3 +35,7 @@ def test_pip_install_builds_the_solver_and_the_transport_tests_pass(tmp_path):
                          text=True, cwd=str(tmp_path), timeout=900)
     assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-2000:]
     assert " passed" in run.stdout.splitlines()[-1] and "skipped" not in run.stdout.splitlines()[-1]
+    # This environment has no bpy: in CI (CI=true) that fails the run instead of skipping tests.
+    ci = subprocess.run([py, "-m", "pytest", "-q", "-p", "no:cacheprovider", tests[0]], env=dict(env, CI="true"),
+                        capture_output=True, text=True, cwd=str(tmp_path), timeout=300)
+    assert ci.returncode != 0 and "bpy cannot be imported" in ci.stdout + ci.stderr
