@@ -5,6 +5,7 @@ The animate operators work on the scene's lists (Displacement panel), which scri
 with the same list operators a click uses (addon/lists.py). A property the caller did not
 set takes the panel's value, so the panel's button and a bare script call do the same."""
 import os
+import shutil
 
 import bpy
 import numpy as np
@@ -40,6 +41,15 @@ def _keys(items, what):
         if a[0] == b[0]:
             raise InputError(f"{os.path.basename(a[1])} and {os.path.basename(b[1])} share frame {a[0]}")
     return frames, [p for _, p in entries]
+
+
+def _two_in_list(cls, context, name, what):
+    """Poll of the animate operators: their list needs two files (the tooltip says so)."""
+    st = getattr(context.scene, "di_settings", None)
+    if st is None or sum(1 for item in getattr(st, name) if item.filepath) < 2:
+        cls.poll_message_set(f"Add at least two {what} to the list")
+        return False
+    return True
 
 
 def _other_lamps_note(context, role):
@@ -118,13 +128,7 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not super().poll(context):
-            return False
-        st = getattr(context.scene, "di_settings", None)
-        if st is None or sum(1 for item in st.envmaps if item.filepath) < 2:
-            cls.poll_message_set("Add at least two environment maps to the list")
-            return False
-        return True
+        return super().poll(context) and _two_in_list(cls, context, "envmaps", "environment maps")
 
     def prepare(self, context):
         _settings_fill(self, context, LIGHT_SETTINGS)
@@ -137,9 +141,21 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
         self._blender_images = [img for img, _ in loaded]
         count, mode, limit = self.count, self.mode, prefs.time_limit(context)
         hybrid, solid_angle = self.hybrid, self.hybrid_solid_angle
-        sun_discs = (self.set_world or hybrid) and self.visible_sky == "SUN_DISCS"
+        shows_sky = self.set_world or hybrid
+        sun_discs = shows_sky and self.visible_sky in ("SUN_DISCS", "MOVING_SKY")
         maps = [rgb for rgb, _ in cleaned]
         names = [os.path.basename(p) for p in paths]
+        folder = None
+        if shows_sky and self.visible_sky == "MOVING_SKY":
+            if not bpy.data.filepath:
+                raise InputError("save the .blend first: the moving sky's frames are written next to it")
+            base = os.path.splitext(bpy.data.filepath)[0]
+            folder = self._sky_folder = base + "_di_sky"
+            self._sky_partial = folder + ".partial"
+            height = min(512, maps[0].shape[0])
+            if os.path.exists(self._sky_partial):
+                shutil.rmtree(self._sky_partial)
+            os.makedirs(self._sky_partial)
 
         def work(progress, cancel):
             sources = maps
@@ -152,33 +168,51 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
             if sun_discs or hybrid:
                 sky = envmap.visible_sun(maps, solid_angle=solid_angle, names=names, max_seconds=limit,
                                          progress=progress, cancel=cancel)
+            if folder is not None:  # the residual skies move too: one EXR per frame, written aside
+                for frame, img in envmap.sky_frames(sky.residuals, frames, height, 2 * height, names=names,
+                                                    progress=progress, cancel=cancel):
+                    envmap.save_exr(os.path.join(self._sky_partial, f"sky_{frame:04d}.exr"), img)
             return lamps, sky
 
         return work
+
+    def discard(self, context):
+        super().discard(context)
+        partial = getattr(self, "_sky_partial", None)
+        if partial and os.path.isdir(partial):
+            shutil.rmtree(partial)
 
     def finish(self, context, result):
         paths, sky = result
         frames = self._frames
         # With moving sun discs, glossy rays see the sun in the world: the lamps hide from them.
-        discs = sky.discs if sky is not None and self.visible_sky == "SUN_DISCS" else None
+        discs = sky.discs if sky is not None and self.visible_sky in ("SUN_DISCS", "MOVING_SKY") else None
+        sequence = None
+        if getattr(self, "_sky_partial", None):  # the new frames replace the old folder only now
+            if os.path.isdir(self._sky_folder):
+                shutil.rmtree(self._sky_folder)
+            os.replace(self._sky_partial, self._sky_folder)
+            sequence = sun_lamps.sky_sequence(os.path.join(self._sky_folder, f"sky_{frames[0]:04d}.exr"), frames)
         summary = f"{paths.lamps} lamps, {len(frames)} maps, frames {frames[0]}-{frames[-1]}"
         residuals = []
         try:
             coll = sun_lamps.build_lamps(context.scene, paths, frames, scene_data.ROLE_LAMPS, "DI Sun Lamps", summary,
                                          glossy=discs is None)
-            if sky is not None:
+            # Residual skies as images: the hybrid world lights with them, and the camera sees
+            # them under the discs unless the moving sky's frames replace them.
+            if sky is not None and (self.hybrid or (discs is not None and sequence is None)):
                 residuals = [sun_lamps.residual_image(f"DI Residual {os.path.basename(n)}", r)
                              for n, r in zip(self._paths, sky.residuals)]
             if self.hybrid or self.set_world:
                 camera = residuals if discs is not None else self._blender_images
                 sun_lamps.build_world(context.scene, frames, camera, lighting_images=residuals if self.hybrid else None,
-                                      discs=discs)
+                                      discs=discs, camera_sequence=sequence)
         except BaseException:
-            for img in residuals:
-                if img.users == 0:
+            for img in residuals + ([sequence] if sequence is not None else []):
+                if img.name in bpy.data.images and img.users == 0:
                     bpy.data.images.remove(img)
             raise
-        world_uses_maps = (self.hybrid or self.set_world) and discs is None
+        world_uses_maps = (self.hybrid or self.set_world) and discs is None and sequence is None
         self._images.release(self._blender_images if world_uses_maps else ())
         for img in residuals:  # residuals the world does not use (hybrid off, cross-fade view)
             if img.users == 0:
@@ -186,7 +220,10 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
         kind = "hybrid: lamps for the concentrated light, residual maps in the world" if self.hybrid else "lamps"
         if discs is not None:
             kind += f"; the camera sees {discs.lamps} moving sun disc{'s' if discs.lamps > 1 else ''}"
-        elif sky is not None and self.visible_sky == "SUN_DISCS":
+        if sequence is not None:
+            kind += f"{' over' if discs is not None else '; the camera sees'} the moving sky in " \
+                    f"{bpy.path.relpath(self._sky_folder)}"
+        elif discs is None and sky is not None and self.visible_sky != "CROSSFADE":
             kind += "; a map has no concentrated light, so the camera sees the maps cross-faded"
         note = _other_lamps_note(context, scene_data.ROLE_LAMPS)
         return _with_warnings(f"{paths.lamps} lamps keyed over frames {frames[0]}-{frames[-1]} "
@@ -252,13 +289,7 @@ class DI_OT_animate_stipple_warp(LoadingOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not super().poll(context):
-            return False
-        st = getattr(context.scene, "di_settings", None)
-        if st is None or sum(1 for item in st.stipple_images if item.filepath) < 2:
-            cls.poll_message_set("Add at least two images to the list")
-            return False
-        return True
+        return super().poll(context) and _two_in_list(cls, context, "stipple_images", "images")
 
     def prepare(self, context):
         _settings_fill(self, context, STIPPLE_SETTINGS)

@@ -30,8 +30,14 @@ def draw_result(layout, scene, role):
     row.operator("di.select_result", text="", icon="RESTRICT_SELECT_OFF").role = role
 
 
-def _active(items, index):
-    return items[index] if 0 <= index < len(items) else None
+def draw_active_button(layout, items, index, idname, icon):
+    """The button that works on the list's active file (greyed out without one)."""
+    active = items[index] if 0 <= index < len(items) else None
+    row = layout.row()
+    row.enabled = active is not None and bool(active.filepath)
+    op = row.operator(idname, icon=icon)
+    if active is not None:
+        op.filepath = active.filepath
 
 
 def draw_envmap(layout, scene):
@@ -47,12 +53,7 @@ def draw_envmap(layout, scene):
     col.prop(st, "hybrid")
     if st.hybrid:
         col.prop(st, "hybrid_solid_angle")
-    active = _active(st.envmaps, st.envmap_index)
-    row = col.row()
-    row.enabled = active is not None and bool(active.filepath)
-    op = row.operator("di.envmap_to_lights", icon="LIGHT_SUN")
-    if active is not None:
-        op.filepath = active.filepath
+    draw_active_button(col, st.envmaps, st.envmap_index, "di.envmap_to_lights", "LIGHT_SUN")
     col.operator("di.animate_envmaps", icon="ANIM")
     draw_result(col, scene, scene_data.ROLE_MAP_LIGHTS)
     draw_result(col, scene, scene_data.ROLE_LAMPS)
@@ -65,12 +66,7 @@ def draw_stipples(layout, scene):
     draw_key_list(col, st, "IMAGES", "stipple_images", "stipple_index")
     for name in ("stipple_count", "stipple_iterations", "seed", "size_variation", "shape"):
         col.prop(st, name)
-    active = _active(st.stipple_images, st.stipple_index)
-    row = col.row()
-    row.enabled = active is not None and bool(active.filepath)
-    op = row.operator("di.image_to_stipples", icon="PARTICLES")
-    if active is not None:
-        op.filepath = active.filepath
+    draw_active_button(col, st.stipple_images, st.stipple_index, "di.image_to_stipples", "PARTICLES")
     col.operator("di.animate_stipple_warp", icon="ANIM")
     draw_result(col, scene, scene_data.ROLE_STIPPLES)
     draw_result(col, scene, scene_data.ROLE_WARP)

@@ -15,6 +15,9 @@ LIGHT_MODES = [
 VISIBLE_SKY = [
     ("SUN_DISCS", "Moving Sun", "The camera and reflections see each map's residual sky cross-faded and its "
                                 "concentrated light (the sun) as discs that move with the lamps"),
+    ("MOVING_SKY", "Moving Sky", "As Moving Sun, and the rest of the sky moves too (clouds, bright windows): "
+                                 "in-between skies by displacement interpolation, written as EXR frames next to the "
+                                 "saved .blend (a render farm needs that folder)"),
     ("CROSSFADE", "Cross-fade", "The camera sees the maps cross-faded: half way, two half-bright suns"),
 ]
 

@@ -187,19 +187,48 @@ def _sun_discs(nt, direction, discs, frames):
     return total
 
 
-def build_world(scene, frames, camera_images, lighting_images=None, discs=None):
+def sky_sequence(first_file, frames):
+    """An image sequence (the in-between skies, one EXR per frame named by its frame number,
+    the first at frames[0]), referenced relative to the .blend."""
+    img = scene_data.tag(bpy.data.images.load(first_file), scene_data.ROLE_RESIDUAL)
+    img.source = "SEQUENCE"
+    img.filepath = bpy.path.relpath(first_file)
+    return img
+
+
+def _sequence(nt, coord, img, frames):
+    tex = nt.nodes.new("ShaderNodeTexEnvironment")
+    tex.image = img
+    user = tex.image_user
+    user.frame_start = frames[0]            # scene frame of the first file ...
+    user.frame_offset = frames[0] - 1       # ... whose number is that frame
+    user.frame_duration = frames[-1] - frames[0] + 1
+    user.use_auto_refresh = True
+    nt.links.new(coord.outputs["Generated"], tex.inputs["Vector"])
+    bg = nt.nodes.new("ShaderNodeBackground")
+    nt.links.new(tex.outputs["Color"], bg.inputs["Color"])
+    return bg.outputs["Background"]
+
+
+def build_world(scene, frames, camera_images, lighting_images=None, discs=None, camera_sequence=None):
     """A world of our own. Camera rays see ``camera_images`` cross-faded over the key frames
-    and, with ``discs`` (envmap.LightPaths of the maps' concentrated light), the moving sun
-    discs on top; glossy rays then see the same (the lamps are hidden from them). All other
-    rays see black, so the lamps alone light the scene, or with ``lighting_images`` (hybrid
-    lighting) the residual maps, cross-faded the same way."""
+    (or ``camera_sequence``, an image sequence of in-between skies) and, with ``discs``
+    (envmap.LightPaths of the maps' concentrated light), the moving sun discs on top; glossy
+    rays then see the same (the lamps are hidden from them). All other rays see black, so the
+    lamps alone light the scene, or with ``lighting_images`` (hybrid lighting) the residual
+    maps, cross-faded the same way."""
+    if camera_sequence is not None:
+        camera_images = []
     world = scene_data.tag(bpy.data.worlds.new("DI World"), scene_data.ROLE_WORLD)
     try:
         nt = keys.ensure_nodes(world)
         nt.nodes.clear()
         out = nt.nodes.new("ShaderNodeOutputWorld")
         coord = nt.nodes.new("ShaderNodeTexCoord")
-        current = _crossfade(nt, coord, camera_images, frames, "DI World keys")
+        if camera_sequence is not None:
+            current = _sequence(nt, coord, camera_sequence, frames)
+        else:
+            current = _crossfade(nt, coord, camera_images, frames, "DI World keys")
         if discs is not None:
             direction = nt.nodes.new("ShaderNodeVectorMath")
             direction.operation = "NORMALIZE"
@@ -247,5 +276,6 @@ def build_world(scene, frames, camera_images, lighting_images=None, discs=None):
     for img in list(bpy.data.images):
         if scene_data.owned(img, scene_data.ROLE_RESIDUAL) and img.users == 0:
             bpy.data.images.remove(img)
-    scene_data.restore_names([img for img in [*camera_images, *(lighting_images or [])] if scene_data.owned(img)])
+    shown = [*camera_images, *(lighting_images or []), *([camera_sequence] if camera_sequence is not None else [])]
+    scene_data.restore_names([img for img in shown if scene_data.owned(img)])
     return world

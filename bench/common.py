@@ -76,3 +76,13 @@ def write_json(name, payload, quiet=False):
     if not quiet:
         print(f"wrote {path}")
     return path
+
+
+def earlier_rows(name, rerun):
+    """For a partial rerun (--merge): the rows of this environment's results file that the
+    rerun does not replace (``rerun(row)`` False)."""
+    path = os.path.join(RESULTS, f"{name}-{env_tag()}.json")
+    if not os.path.isfile(path):
+        return []
+    with open(path) as fh:
+        return [r for r in json.load(fh)["rows"] if not rerun(r)]

@@ -79,7 +79,7 @@ def main():
     import ot
 
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from common import measure, repeat, write_json
+    from common import earlier_rows, measure, repeat, write_json
     from transport import certify
     from displacement_interpolation.core import transport as tr
 
@@ -89,8 +89,11 @@ def main():
     ap.add_argument("--pot-max", type=int, default=64,
                     help="largest side for POT ot.emd (dense; on these lattices POT takes up to ~40 s at 64^2)")
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--merge", action="store_true",
+                    help="replace only the rows of --sizes x --classes in the existing results file")
     args = ap.parse_args()
     rows, broken = [], []
+    kept = earlier_rows("dotmark", lambda r: r["size"] in args.sizes and r["class"] in args.classes) if args.merge else []
     print(f"{'class':<14}{'size':>5} | {'ours 1t s':>9}{'2t s':>8}{'MB':>6}{'pivots':>9}{'cert':>8} | {'POT s':>8}{'MB':>7}"
           f"{'x 1t':>7} | cost rel diff")
     for size in args.sizes:
@@ -117,7 +120,9 @@ def main():
                     if pot else f"{'–':>8}{'':>7}{'':>7} |")
             print(f"{kind:<14}{size:>5} | {o1['min']:9.2f}{row['ours_2t']['min']:8.2f}{o1['peak_mb']:6.0f}"
                   f"{o1['pivots']:9d}{cert:8.0e} | {tail}", flush=True)
-            write_json("dotmark", {"rows": rows, "certificate_failures": broken}, quiet=True)
+            write_json("dotmark", {"rows": kept + rows, "certificate_failures": broken}, quiet=True)
+    order = {c: k for k, c in enumerate(CLASSES)}
+    rows = sorted(kept + rows, key=lambda r: (r["size"], order.get(r["class"], 99)))
     write_json("dotmark", {"rows": rows, "certificate_failures": broken})
     if broken:
         print("CERTIFICATE VIOLATED:\n  " + "\n  ".join(broken))

@@ -28,16 +28,6 @@ def angle_deg(a, b):
     return math.degrees(math.atan2(np.linalg.norm(np.cross(a, b)), float(a @ b)))
 
 
-def blender_pixels(path):
-    img = bpy.data.images.load(str(path))
-    w, h = img.size
-    px = np.empty(w * h * img.channels, np.float32)
-    img.pixels.foreach_get(px)
-    c = img.channels
-    bpy.data.images.remove(img)
-    return px.reshape(h, w, c)[::-1, :, :3].copy()
-
-
 def main():
     import displacement_interpolation as di
     from displacement_interpolation.core import envmap as em
@@ -82,12 +72,7 @@ def main():
     midpoint = Sphere().geodesic(suns[0][None], suns[1][None], 0.5)[0]
     scene = bpy.context.scene
     cam = bpy.data.objects.new("Pano", bpy.data.cameras.new("Pano"))
-    cam.data.type = "PANO"
-    if hasattr(cam.data, "panorama_type"):
-        cam.data.panorama_type = "EQUIRECTANGULAR"
-    else:
-        cam.data.cycles.panorama_type = "EQUIRECTANGULAR"
-    cam.rotation_euler = (math.pi / 2, 0.0, -math.pi / 2)
+    sky_bake.equirect_camera(cam.data, cam)
     scene.collection.objects.link(cam)
     scene.camera = cam
     scene.render.engine, scene.cycles.samples, scene.cycles.use_denoising = "CYCLES", 16, False
@@ -102,7 +87,7 @@ def main():
         scene.frame_set(11)
         scene.render.filepath = os.path.join(out, f"world_{view}.exr")
         bpy.ops.render.render(write_still=True)
-        lum = blender_pixels(scene.render.filepath) @ em.LUMA
+        lum = sky_bake.read_pixels(scene.render.filepath) @ em.LUMA
         dirs = em.pixel_directions(*lum.shape)
         top = np.unravel_index(np.argmax(lum), lum.shape)
         second = lum[dirs @ dirs[top] < math.cos(math.radians(5))].max() / lum[top]

@@ -68,7 +68,7 @@ def transport_table():
                      f"{'–' if not diffs else f'{max(diffs):.0e}'} | {py313} |")
     exps = data.get("exponents", {})
     exp_text = "; ".join(f"{k.replace(' / ', ': ')} n^{v:.2f}" for k, v in exps.items())
-    failures = data.get("certificate_failures") or []
+    failures = [f"{r['problem']} {r['n']}: {f}" for r in data["rows"] for k in ("ours_1t", "ours_2t") for f in r[k]["failures"]]
     return "\n".join(lines) + (f"\n\nScaling (least squares on log t against log n): {exp_text}." if exp_text else "") + \
         f"\n\nFrom {provenance(data, 'transport-py311.json')}" + \
         (f" and `transport-py313.json` ({other['environment']['date']})" if other else "") + \
@@ -99,7 +99,8 @@ def dotmark_table():
                      f"{num(o1['pivots'])} | {o1['rounds']} | {min(o1['certificate_worst'], o2['certificate_worst']):.0e} | "
                      f"{sec(pot and pot['seconds'])} | {ratio(pot and pot['seconds'] / o1['min'])} | "
                      f"{'–' if not pot else f'{r['cost_rel_diff']:.0e}'} | {py313} |")
-    failures = data.get("certificate_failures") or []
+    failures = [f"{r['class']} {r['size']}²: {f}" for r in data["rows"] for k in ("ours_1t", "ours_2t")
+                for f in r[k]["failures"]]
     return "\n".join(lines) + f"\n\nFrom {provenance(data, 'dotmark-py311.json')}; min over the runs up to 128², one run at 256²" + \
         (". Certificate failures: " + "; ".join(failures) if failures else ", every certificate checked.") + \
         "\n\n" + DOTMARK_ANCHORS
@@ -118,7 +119,16 @@ def interpolate_table():
         lines.append(f"| {r['example']} | {sec(r['fit_seconds'])} | {100 * r['fit_residual']:.3f} % | "
                      f"{sec(r['pipeline_seconds'])} / {sec(o and o['pipeline_seconds'])} | "
                      f"{sec(r['evaluate_seconds'])} | {num(r['particles'])} |")
-    return "\n".join(lines) + f"\n\nOne run each, from {provenance(base, 'interpolate-py311.json')}."
+    sky = {env: d["moving_sky"] for env, d in runs.items() if d and d.get("moving_sky")}
+    sky_text = ""
+    if sky:
+        parts = [f"{ENVS[env]}: {sec(s['segment_seconds'])} s per segment (fit and transport of three channels), "
+                 f"{sec(s['frame_seconds'])} s per {s['frame_size'][1]} × {s['frame_size'][0]} frame" for env, s in sky.items()]
+        first = next(iter(sky.values()))
+        sky_text = (f"\n\nMoving Sky between the bundled {' and '.join(first['maps'])} ({first['map_size'][1]} × "
+                    f"{first['map_size'][0]}, residual skies): " + "; ".join(parts) +
+                    f"; the frame's energy is the linear blend's to {max(s['energy_error'] for s in sky.values()):.0e}.")
+    return "\n".join(lines) + f"\n\nOne run each, from {provenance(base, 'interpolate-py311.json')}." + sky_text
 
 
 def render_table():

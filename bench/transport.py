@@ -132,6 +132,9 @@ def run_pot_lazy(kind, x, y, a, b):
     return float(cost), None
 
 
+KINDS = ["uniform 2D", "random masses", "ring->blobs", "n!=m", "sphere"]
+
+
 def fit_exponent(ns, secs):
     """Least-squares slope of log t against log n (needs two sizes)."""
     ns, secs = np.asarray(ns, float), np.asarray(secs, float)
@@ -144,7 +147,7 @@ def fit_exponent(ns, secs):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", type=int, nargs="+", default=[8000, 16000, 32000, 64000, 100000])
-    ap.add_argument("--kinds", nargs="+", default=["uniform 2D", "random masses", "ring->blobs", "n!=m", "sphere"])
+    ap.add_argument("--kinds", nargs="+", default=KINDS)
     ap.add_argument("--pot-max", type=int, default=8000, help="largest n for POT ot.emd (dense: ~41 B per arc)")
     ap.add_argument("--pot-max-for", nargs="*", default=["uniform 2D=16000"],
                     help="per-problem caps for POT ot.emd (kind=n)")
@@ -155,12 +158,17 @@ def main():
     ap.add_argument("--repeats", type=int, default=2, help="runs of ours per size up to 16k (1 above)")
     ap.add_argument("--quick", action="store_true", help="sizes 1000 2000 4000 only")
     ap.add_argument("--out", default="transport")
+    ap.add_argument("--merge", action="store_true",
+                    help="replace only the rows of --kinds in the existing results file (a rerun of some problems)")
     args = ap.parse_args()
     if args.quick:
         args.sizes = [1000, 2000, 4000]
     caps = {k: int(v) for k, v in (item.rsplit("=", 1) for item in args.ours_max)}
     caps_pot = {k: int(v) for k, v in (item.rsplit("=", 1) for item in args.pot_max_for)}
-    rows, broken = [], []
+    rows, broken, kept = [], [], []
+    if args.merge:
+        from common import earlier_rows
+        kept = earlier_rows(args.out, lambda r: r["problem"] in args.kinds)
     print(f"{'problem':<14}{'n':>7} | {'ours 1t s':>9}{'2t s':>7}{'MB':>7}{'pivots':>9}{'cert':>9} | {'POT emd s':>10}{'MB':>8}"
           f"{'x 1t':>7}{'mem x':>7} | {'lazy s':>8}{'MB':>7}{'x 1t':>7} | cost rel diff")
     nan = float("nan")
@@ -207,9 +215,10 @@ def main():
             print(f"{kind:<14}{n:>7} | {ours['seconds']:9.2f}{row['ours_2t']['min']:7.2f}{ours['peak_mb']:7.1f}"
                   f"{ours['pivots']:9d}{min(ours['certificate_worst'], row['ours_2t']['certificate_worst']):9.0e} | "
                   f"{dz} | {lz} | {diff:.1e}", flush=True)
-            write_json(args.out, {"rows": rows, "certificate_failures": broken}, quiet=True)  # keep partial runs
+            write_json(args.out, {"rows": kept + rows, "certificate_failures": broken}, quiet=True)  # keep partial runs
+    rows = sorted(kept + rows, key=lambda r: (KINDS.index(r["problem"]) if r["problem"] in KINDS else 99, r["n"]))
     exponents = {}
-    for kind in args.kinds:
+    for kind in dict.fromkeys(r["problem"] for r in rows):
         for name in ("ours_1t", "ours_2t", "pot_emd", "pot_lazy"):
             pts = [(r["n"], r[name].get("min", r[name].get("seconds"))) for r in rows if r["problem"] == kind and name in r]
             if len(pts) >= 2:

@@ -41,6 +41,7 @@ class Particles:
     mass: np.ndarray         # signed contributions are given by `sign`
     sign: np.ndarray         # +1 for positive parts, -1 for negative parts
     band: np.ndarray         # band index (0 is the finest)
+    channel_mass: np.ndarray = None  # (n, C) for multi-channel values: what each particle carries
 
 
 def _pairs_within(manifold, a_pts, b_pts, radius):
@@ -87,16 +88,24 @@ def neighbor_widths(manifold, points, neighbor):
     return np.where(sigma > 0, sigma, positive.min())
 
 
-def nonnegative_least_squares(A, f, target=1e-3, max_iter=3000, x0=None):
-    """min ||A w - f||_2 subject to w >= 0 for a sparse A, by accelerated projected gradient
-    (FISTA with adaptive restart). Stops once ||A w - f|| <= target * ||f|| or at max_iter."""
+def lipschitz_constant(A):
+    """||A||_2^2 (the gradient's Lipschitz constant for least squares) by power iteration,
+    with a safety margin."""
     At = A.T.tocsr()
-    # Lipschitz constant of the gradient: ||A||_2^2 by power iteration (with a safety margin).
     v = np.random.default_rng(0).random(A.shape[1])
     for _ in range(30):
         v = At @ (A @ v)
         v /= np.linalg.norm(v)
-    lip = 1.05 * float(np.linalg.norm(A @ v)) ** 2
+    return 1.05 * float(np.linalg.norm(A @ v)) ** 2
+
+
+def nonnegative_least_squares(A, f, target=1e-3, max_iter=3000, x0=None, lip=None):
+    """min ||A w - f||_2 subject to w >= 0 for a sparse A, by accelerated projected gradient
+    (FISTA with adaptive restart). Stops once ||A w - f|| <= target * ||f|| or at max_iter.
+    ``lip``: A's :func:`lipschitz_constant`, when the caller has it."""
+    At = A.T.tocsr()
+    if lip is None:
+        lip = lipschitz_constant(A)
     w = np.maximum(x0, 0.0) if x0 is not None else np.zeros(A.shape[1])
     z, tk = w.copy(), 1.0
     norm_f = float(np.linalg.norm(f))
@@ -121,27 +130,52 @@ def nonnegative_least_squares(A, f, target=1e-3, max_iter=3000, x0=None):
     return (w, res) if res <= best_r else (best_w, best_r)
 
 
-def fit_rbf(manifold, points, values, neighbor=10, cutoff=4.0, sigma=None, target=1e-3, max_iter=3000):
+class KernelSystem:
+    """The truncated kernel matrix of RBFs centred at the samples, scaled to unit peaks, and
+    what the fit derives from it. Built once per sample set and reused by every fit on it
+    (both parts of every band, and f and g when they share their samples)."""
+
+    def __init__(self, manifold, points, sigma, cutoff):
+        self.points, self.sigma, self.cutoff = points, sigma, cutoff
+        self.peak = manifold.kernel_normalization(sigma, points.shape[1])
+        self.A = kernel_values(manifold, points, sigma, points, cutoff).tocsr()
+        self.scaled = (self.A @ sparse.diags(1.0 / self.peak)).tocsr()
+        self.overlap = self.scaled @ np.ones(self.scaled.shape[1])
+        self._lip = None
+
+    @property
+    def lip(self):
+        if self._lip is None:
+            self._lip = lipschitz_constant(self.scaled)
+        return self._lip
+
+    def same_as(self, points, sigma):
+        return points.shape == self.points.shape and np.array_equal(points, self.points) and \
+            np.array_equal(sigma, self.sigma)
+
+
+def fit_rbf(manifold, points, values, neighbor=10, cutoff=4.0, sigma=None, target=1e-3, max_iter=3000,
+            system=None):
     """Non-negative least squares fit of Gaussian RBFs centred at the samples (Eq. 2), on a
-    truncated (sparse) kernel matrix."""
+    truncated (sparse) kernel matrix (``system``: a KernelSystem of these samples to reuse)."""
     values = np.asarray(values, float)
     if (values < 0).any():
         raise InterpolationError("fit_rbf needs non-negative values (split signed functions first)")
-    if sigma is None:
+    if system is not None:
+        sigma, cutoff = system.sigma, system.cutoff
+    elif sigma is None:
         sigma = neighbor_widths(manifold, points, neighbor)
     norm_f = float(np.linalg.norm(values))
     if norm_f == 0:
         return RBFFit(points, sigma, np.zeros(points.shape[0]), 0.0)
-    A = kernel_values(manifold, points, sigma, points, cutoff).tocsr()
+    if system is None:
+        system = KernelSystem(manifold, points, sigma, cutoff)
     # Unknowns scaled to unit kernel peaks keep the problem well scaled; the start is the
     # samples' values themselves divided by each kernel's local overlap (a partition of unity).
-    peak = manifold.kernel_normalization(sigma, points.shape[1])
-    As = (A @ sparse.diags(1.0 / peak)).tocsr()
-    overlap = As @ np.ones(As.shape[1])
-    x0 = values / np.maximum(overlap, 1e-300)
-    ws, _ = nonnegative_least_squares(As, values, target=target, max_iter=max_iter, x0=x0)
-    w = ws / peak
-    residual = float(np.linalg.norm(A @ w - values) / norm_f)
+    x0 = values / np.maximum(system.overlap, 1e-300)
+    ws, _ = nonnegative_least_squares(system.scaled, values, target=target, max_iter=max_iter, x0=x0, lip=system.lip)
+    w = ws / system.peak
+    residual = float(np.linalg.norm(system.A @ w - values) / norm_f)
     return RBFFit(points, sigma, w, residual)
 
 
@@ -193,6 +227,8 @@ class _Pair:
     sign: float
     band: int
     linear: bool                      # blend instead of transport (lowest band, or one side empty)
+    channels_f: np.ndarray = field(default=None)   # (K, C) per-channel weights (multi-channel values)
+    channels_g: np.ndarray = field(default=None)
     source: np.ndarray = field(default=None)
     target: np.ndarray = field(default=None)
     mass: np.ndarray = field(default=None)
@@ -205,8 +241,12 @@ class DisplacementInterpolation:
 
     Parameters
     ----------
-    samples_f, values_f : array_like, shapes (n, d) and (n,)
-        Samples of f (any positions; unit vectors on the sphere) and its values.
+    samples_f, values_f : array_like, shapes (n, d) and (n,) or (n, C)
+        Samples of f (any positions; unit vectors on the sphere) and its values. With C
+        channels (a colour image: non-negative, one band), one transport plan moves them
+        all: the plan is solved on ``channel_weights`` . values, and each particle carries
+        its channels' share, so colours travel with the light instead of drifting apart,
+        and each channel's integral is still linear in t.
     samples_g, values_g : array_like, shapes (m, d) and (m,)
         The same for g.
     manifold : {'euclidean', 'sphere', 'torus'}
@@ -222,7 +262,10 @@ class DisplacementInterpolation:
     p : float
         Transport cost exponent (geodesic distance^p).
     cutoff : float
-        Kernels are truncated at cutoff * sigma when fitting.
+        Kernels are truncated at cutoff * sigma when fitting (and by default when evaluating).
+    channel_weights : array_like, optional
+        Positive weight per channel of the transported quantity (default: equal weights;
+        luminance weights for colour).
     method : {'rbf', 'inverse_cdf'}
         'inverse_cdf' is the closed-form 1-D special case (section 3.5).
     progress, cancel
@@ -235,14 +278,19 @@ class DisplacementInterpolation:
     """
 
     def __init__(self, samples_f, values_f, samples_g, values_g, *, manifold="euclidean", neighbor=10,
-                 bands=1, periods=None, band_scale=None, p=2, cutoff=4.0, method="rbf",
+                 bands=1, periods=None, band_scale=None, p=2, cutoff=4.0, channel_weights=None, method="rbf",
                  progress=None, cancel=None):
         self.manifold = make_manifold(manifold, periods)
         self.method = method
         xf = self._points(samples_f, "samples_f")
         xg = self._points(samples_g, "samples_g")
-        vf = np.asarray(values_f, float).reshape(-1)
-        vg = np.asarray(values_g, float).reshape(-1)
+        vf, vg = np.asarray(values_f, float), np.asarray(values_g, float)
+        self.channels = vf.shape[1] if vf.ndim == 2 else None
+        if self.channels is None or vg.ndim != 2:
+            vf, vg = vf.reshape(-1), vg.reshape(-1)
+            self.channels = None
+        elif vg.shape[1] != self.channels:
+            raise InterpolationError(f"values_f has {vf.shape[1]} channels and values_g {vg.shape[1]}")
         for name, x, v in (("values_f", xf, vf), ("values_g", xg, vg)):
             if v.shape[0] != x.shape[0]:
                 raise InterpolationError(f"{name} has {v.shape[0]} values for {x.shape[0]} samples")
@@ -256,19 +304,26 @@ class DisplacementInterpolation:
             raise InterpolationError(f"neighbor must be between 1 and 64, got {neighbor}")
         self.samples_f, self.values_f, self.samples_g, self.values_g = xf, vf, xg, vg
         self.p = p
+        self.cutoff = cutoff
         if method == "inverse_cdf":
+            if self.channels is not None:
+                raise InterpolationError("method='inverse_cdf' takes one channel")
             self._setup_cdf()
             return
         if method != "rbf":
             raise InterpolationError(f"method must be 'rbf' or 'inverse_cdf', got {method!r}")
         sig_f = neighbor_widths(self.manifold, xf, neighbor)
         sig_g = neighbor_widths(self.manifold, xg, neighbor)
+        if self.channels is not None:
+            self._setup_channels(sig_f, sig_g, bands, cutoff, channel_weights, progress, cancel)
+            return
         if band_scale is None:
             band_scale = default_band_scale(self.manifold, np.concatenate([xf, xg]), int(bands))
         self.band_scale = band_scale
         bf = split_bands(self.manifold, xf, vf, bands, band_scale)
         bg = split_bands(self.manifold, xg, vg, bands, band_scale)
         self.pairs = []
+        systems = None
         steps = 2 * bands
         for band in range(bands):
             lowest = bands > 1 and band == bands - 1
@@ -279,17 +334,56 @@ class DisplacementInterpolation:
                 pg = np.maximum(sign * bg[band], 0.0)
                 if not pf.any() and not pg.any():
                     continue
-                ff = fit_rbf(self.manifold, xf, pf, neighbor, cutoff, sig_f)
-                fg = fit_rbf(self.manifold, xg, pg, neighbor, cutoff, sig_g)
+                if systems is None:  # only once a part has values: the kernel matrices
+                    systems = [KernelSystem(self.manifold, xf, sig_f, cutoff)]
+                    same = systems[0].same_as(xg, sig_g)
+                    systems.append(systems[0] if same else KernelSystem(self.manifold, xg, sig_g, cutoff))
+                ff = fit_rbf(self.manifold, xf, pf, system=systems[0])
+                fg = fit_rbf(self.manifold, xg, pg, system=systems[1])
                 linear = lowest or ff.total == 0 or fg.total == 0
                 pair = _Pair(ff, fg, sign, band, linear)
                 if not linear:
-                    a = ff.weights / ff.total
-                    b = fg.weights / fg.total
-                    res = transport.solve(a, b, ff.centers, fg.centers, mass_rtol=1e-6, cancel=cancel,
-                                          progress=progress, **self.manifold.transport_args(p))
-                    pair.source, pair.target, pair.mass = res.source, res.target, res.mass
+                    self._pair_up(pair, progress, cancel)
                 self.pairs.append(pair)
+        report(progress, "rbf fit", 1.0, "done")
+
+    def _pair_up(self, pair, progress, cancel):
+        """The optimal plan between the two fits' normalised weights."""
+        ff, fg = pair.fit_f, pair.fit_g
+        res = transport.solve(ff.weights / ff.total, fg.weights / fg.total, ff.centers, fg.centers, mass_rtol=1e-6,
+                              cancel=cancel, progress=progress, **self.manifold.transport_args(self.p))
+        pair.source, pair.target, pair.mass = res.source, res.target, res.mass
+
+    def _setup_channels(self, sig_f, sig_g, bands, cutoff, channel_weights, progress, cancel):
+        """Multi-channel values: a fit per channel on shared kernels, one plan on the
+        weighted sum of the channels' weights."""
+        if int(bands) != 1:
+            raise InterpolationError("multi-channel values take bands=1")
+        if (self.values_f < 0).any() or (self.values_g < 0).any():
+            raise InterpolationError("multi-channel values must be non-negative")
+        cw = np.full(self.channels, 1.0 / self.channels) if channel_weights is None else \
+            np.asarray(channel_weights, float).reshape(-1)
+        if cw.shape != (self.channels,) or not (np.isfinite(cw).all() and (cw > 0).all()):
+            raise InterpolationError(f"channel_weights must be {self.channels} positive numbers, got {channel_weights!r}")
+        sys_f = KernelSystem(self.manifold, self.samples_f, sig_f, cutoff)
+        sys_g = sys_f if sys_f.same_as(self.samples_g, sig_g) else KernelSystem(self.manifold, self.samples_g, sig_g, cutoff)
+        per = []
+        for values, system in ((self.values_f, sys_f), (self.values_g, sys_g)):
+            fits = []
+            for c in range(self.channels):
+                check_cancel(cancel, "displacement interpolation")
+                report(progress, "rbf fit", (len(per) * self.channels + c) / (2 * self.channels), f"channel {c}")
+                fits.append(fit_rbf(self.manifold, system.points, values[:, c], system=system))
+            per.append(fits)
+        fits = []
+        for side in per:
+            weights = np.stack([f.weights for f in side], axis=1)
+            fits.append((RBFFit(side[0].centers, side[0].sigma, weights @ cw, max(f.residual for f in side)), weights))
+        (ff, wf), (fg, wg) = fits
+        pair = _Pair(ff, fg, 1.0, 0, ff.total == 0 or fg.total == 0, channels_f=wf, channels_g=wg)
+        if not pair.linear:
+            self._pair_up(pair, progress, cancel)
+        self.pairs = [pair]
         report(progress, "rbf fit", 1.0, "done")
 
     def _points(self, pts, name):
@@ -310,16 +404,18 @@ class DisplacementInterpolation:
         self._check_t(t)
         if self.method != "rbf":
             raise InterpolationError("particles() needs method='rbf'")
-        cs, ss, ms, sg, bd = [], [], [], [], []
+        cs, ss, ms, sg, bd, ch = [], [], [], [], [], []
         for pr in self.pairs:
             if pr.linear:
-                for fit, scale in ((pr.fit_f, 1.0 - t), (pr.fit_g, t)):
+                for fit, scale, channels in ((pr.fit_f, 1.0 - t, pr.channels_f), (pr.fit_g, t, pr.channels_g)):
                     keep = fit.weights > 0
                     cs.append(fit.centers[keep])
                     ss.append(fit.sigma[keep])
                     ms.append(scale * fit.weights[keep])
                     sg.append(np.full(keep.sum(), pr.sign))
                     bd.append(np.full(keep.sum(), pr.band))
+                    if channels is not None:
+                        ch.append(scale * channels[keep])
                 continue
             s_h = (1.0 - t) * pr.fit_f.total + t * pr.fit_g.total
             x0 = pr.fit_f.centers[pr.source]
@@ -329,15 +425,23 @@ class DisplacementInterpolation:
             ms.append(s_h * pr.mass)
             sg.append(np.full(pr.mass.shape[0], pr.sign))
             bd.append(np.full(pr.mass.shape[0], pr.band))
+            if pr.channels_f is not None:
+                # Each plan entry carries its source's channel mix, turning into its target's:
+                # at t = 0 a centre's entries sum to its channel weights exactly (and at 1).
+                mix_f = pr.channels_f[pr.source] / pr.fit_f.weights[pr.source][:, None]
+                mix_g = pr.channels_g[pr.target] / pr.fit_g.weights[pr.target][:, None]
+                ch.append(pr.mass[:, None] * ((1.0 - t) * pr.fit_f.total * mix_f + t * pr.fit_g.total * mix_g))
         dim = self.samples_f.shape[1]
         if not cs:
-            return Particles(np.zeros((0, dim)), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, int))
+            empty = np.zeros((0, self.channels)) if self.channels else None
+            return Particles(np.zeros((0, dim)), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, int), empty)
         return Particles(np.concatenate(cs), np.concatenate(ss), np.concatenate(ms), np.concatenate(sg),
-                         np.concatenate(bd).astype(int))
+                         np.concatenate(bd).astype(int), np.concatenate(ch) if ch else None)
 
-    def evaluate(self, t, points, cutoff=5.0, chunk=4000):
+    def evaluate(self, t, points, cutoff=None, chunk=4000):
         """h_t at the query points: the sum of the advected particles' Gaussians, each
-        truncated at cutoff * sigma. On R^n and the sphere the native Gaussian sum visits only
+        truncated at cutoff * sigma (default: the fit's truncation, so that h_0 and h_1 are
+        the fitted functions exactly as the fit saw them). On R^n and the sphere the native Gaussian sum visits only
         the query points within each kernel's reach (O((N + K) x support)); on the torus a
         k-d tree over the particles does the same in numpy."""
         self._check_t(t)
@@ -345,9 +449,17 @@ class DisplacementInterpolation:
         if self.method == "inverse_cdf":
             return self._evaluate_cdf(t, q[:, 0])
         part = self.particles(t)
+        cutoff = self.cutoff if cutoff is None else cutoff
         live = np.flatnonzero(part.mass > 0)
-        weight = part.mass[live] * part.sign[live] * self.manifold.kernel_normalization(part.sigma[live], q.shape[1])
+        signed = part.mass * part.sign
+        if self.channels is not None:  # (N, C): one Gaussian sum per channel
+            return np.stack([self._gaussian_sum(part, live, part.channel_mass[:, c], q, cutoff, chunk)
+                             for c in range(self.channels)], axis=1)
+        return self._gaussian_sum(part, live, signed, q, cutoff, chunk)
+
+    def _gaussian_sum(self, part, live, mass, q, cutoff, chunk):
         if self.manifold.name in ("euclidean", "sphere") and q.shape[1] <= 8:
+            weight = mass[live] * self.manifold.kernel_normalization(part.sigma[live], q.shape[1])
             out, failure = _native.gaussian_sum(part.centers[live], part.sigma[live], weight, q, cutoff,
                                                 self.manifold.name)
             if failure is None:
@@ -359,7 +471,7 @@ class DisplacementInterpolation:
         for lo in range(0, live.size, chunk):
             idx = live[lo:lo + chunk]
             K = kernel_values(self.manifold, part.centers[idx], part.sigma[idx], q, cutoff)
-            out += K @ (part.mass[idx] * part.sign[idx])
+            out += K @ mass[idx]
         return out
 
     @staticmethod

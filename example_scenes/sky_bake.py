@@ -28,6 +28,30 @@ def sky_world(direction, name="DI Sky", sun_size_deg=SUN_DIAMETER_DEG):
     return world
 
 
+def equirect_camera(cam_data, cam):
+    """Make `cam` an equirectangular panorama that renders exactly Blender's world mapping
+    (the layout of an environment map: envmap.pixel_directions)."""
+    cam_data.type = "PANO"
+    if hasattr(cam_data, "panorama_type"):
+        cam_data.panorama_type = "EQUIRECTANGULAR"
+    else:
+        cam_data.cycles.panorama_type = "EQUIRECTANGULAR"
+    cam.rotation_euler = (math.pi / 2, 0.0, -math.pi / 2)
+    return cam
+
+
+def read_pixels(path):
+    """RGB float pixels of an image file through Blender's loader, top row first (as maps
+    are); the image is not kept."""
+    img = bpy.data.images.load(str(path))
+    w, h = img.size
+    px = np.empty(w * h * img.channels, np.float32)
+    img.pixels.foreach_get(px)
+    channels = img.channels
+    bpy.data.images.remove(img)
+    return px.reshape(h, w, channels)[::-1, :, :3].copy()
+
+
 def bake_sky(direction, path, width=256, samples=16, sun_size_deg=4.0):
     """Render the sky whose sun is at unit vector `direction` to an EXR at `path`. Tests use
     a sun widened to a few pixels so that every bake samples it; the demo the real size."""
@@ -42,12 +66,7 @@ def bake_sky(direction, path, width=256, samples=16, sun_size_deg=4.0):
         scene.render.resolution_x, scene.render.resolution_y = width, width // 2
         scene.render.resolution_percentage = 100
         scene.world = world
-        cam_data.type = "PANO"
-        if hasattr(cam_data, "panorama_type"):
-            cam_data.panorama_type = "EQUIRECTANGULAR"
-        else:
-            cam_data.cycles.panorama_type = "EQUIRECTANGULAR"
-        cam.rotation_euler = (math.pi / 2, 0.0, -math.pi / 2)  # renders exactly Blender's world mapping
+        equirect_camera(cam_data, cam)
         scene.collection.objects.link(cam)
         scene.camera = cam
         scene.view_settings.view_transform = "Standard"

@@ -111,15 +111,9 @@ def fill_list(target, entries):
 def blender_pixels(path):
     """RGB pixels of a file through Blender's own loader, top row first (as the operators
     read them); the image is not kept."""
-    import bpy
+    from sky_bake import read_pixels
 
-    img = bpy.data.images.load(str(path))
-    w, h = img.size
-    px = np.empty(w * h * img.channels, np.float32)
-    img.pixels.foreach_get(px)
-    channels = img.channels
-    bpy.data.images.remove(img)
-    return px.reshape(h, w, channels)[::-1, :, :3].copy()
+    return read_pixels(path)
 
 
 PLATFORMS = ("linux-x64", "windows-x64", "macos-arm64", "macos-x64")

@@ -84,13 +84,7 @@ def render_world(tmp_path, frame, name):
     cam = bpy.data.objects.get("Pano") or bpy.data.objects.new("Pano", bpy.data.cameras.new("Pano"))
     if cam.name not in scene.collection.objects:
         scene.collection.objects.link(cam)
-    cam.data.type = "PANO"
-    if hasattr(cam.data, "panorama_type"):
-        cam.data.panorama_type = "EQUIRECTANGULAR"
-    else:
-        cam.data.cycles.panorama_type = "EQUIRECTANGULAR"
-    cam.rotation_euler = (math.pi / 2, 0.0, -math.pi / 2)
-    scene.camera = cam
+    scene.camera = sky_bake.equirect_camera(cam.data, cam)
     scene.render.engine = "CYCLES"
     scene.cycles.samples = 16
     scene.cycles.use_denoising = False
@@ -123,3 +117,49 @@ def test_the_camera_sees_one_sun_half_way(skies, tmp_path):
     _, second = peaks(render_world(tmp_path, 11, "crossfade"))
     print(f"cross-fade: second peak {100 * second:.1f} % of the first")
     assert second >= 0.5  # two half-bright suns
+
+
+def small_sky(path, sun, cloud):
+    """A 64 x 32 sky with a sun (its concentrated light) and a bright cloud, saved as EXR."""
+    dirs = em.pixel_directions(32, 64)
+    px = np.full((32, 64, 3), 0.3)
+    px += 20.0 * np.exp(-0.5 * (np.degrees(np.arccos(np.clip(dirs @ cloud, -1, 1))) / 15.0) ** 2)[..., None]
+    px[np.degrees(np.arccos(np.clip(dirs @ sun, -1, 1))) < 4.0] = 3000.0
+    img = bpy.data.images.new(os.path.basename(str(path)), 64, 32, float_buffer=True)
+    rgba = np.ones((32, 64, 4), np.float32)
+    rgba[..., :3] = px[::-1]
+    img.pixels.foreach_set(rgba.ravel())
+    img.filepath_raw, img.file_format = str(path), "OPEN_EXR"
+    img.save()
+    bpy.data.images.remove(img)
+    return str(path)
+
+
+def test_moving_sky_writes_frames_next_to_the_blend_and_the_world_plays_them(tmp_path):
+    maps = [small_sky(tmp_path / "a.exr", direction(20, 0), direction(10, 60)),
+            small_sky(tmp_path / "b.exr", direction(40, 50), direction(15, 150))]
+    fill_list("MAPS", [(maps[0], 1), (maps[1], 5)])
+    if bpy.data.filepath:  # the module's scene may have been saved by an earlier test
+        pytest.skip("needs an unsaved file first")
+    with pytest.raises(RuntimeError, match="save the .blend first"):
+        bpy.ops.di.animate_envmaps(count=8, visible_sky="MOVING_SKY")
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
+    assert bpy.ops.di.animate_envmaps(count=8, visible_sky="MOVING_SKY") == {"FINISHED"}
+    folder = tmp_path / "shot_di_sky"
+    assert sorted(p.name for p in folder.glob("*.exr")) == [f"sky_{f:04d}.exr" for f in range(1, 6)]
+    assert not (tmp_path / "shot_di_sky.partial").exists()
+    seq = [n for n in bpy.context.scene.world.node_tree.nodes if n.type == "TEX_ENVIRONMENT"]
+    assert len(seq) == 1 and seq[0].image.source == "SEQUENCE"
+    assert seq[0].image.filepath.startswith("//shot_di_sky" + os.sep) or seq[0].image.filepath.startswith("//shot_di_sky/")
+    assert seq[0].image_user.frame_duration == 5 and seq[0].image_user.use_auto_refresh
+    # The in-between skies carry the linear blend of the residual skies' energy, per channel.
+    residual = [em.split_concentrated(em.validate(blender_pixels(p))[0])[1] for p in maps]
+    energy = [em.map_energy(r) for r in residual]
+    for frame in (2, 3, 4):
+        t = (frame - 1) / 4
+        got = em.map_energy(em.load(folder / f"sky_{frame:04d}.exr"))
+        assert np.allclose(got, (1 - t) * energy[0] + t * energy[1], rtol=1e-5), frame  # float32 files
+    # A rerun replaces the folder; the sun discs are still there on top.
+    assert bpy.ops.di.animate_envmaps(count=8, visible_sky="MOVING_SKY") == {"FINISHED"}
+    assert len(list(folder.glob("*.exr"))) == 5
+    assert any(n.name.startswith("DI Sun Disc") for n in bpy.context.scene.world.node_tree.nodes)

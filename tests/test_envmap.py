@@ -254,6 +254,24 @@ def test_split_concentrated_is_exact_and_keeps_the_sun():
         em.split_concentrated(img, 0.0)
 
 
+def test_split_concentrated_takes_a_flat_sun_that_overfills_the_cap_whole():
+    """A clipped sun (one flat value) covering more than the cap would leave nothing above
+    the threshold; it goes whole to the concentrated part. A flat sky stays residual."""
+    from displacement_interpolation.core import envmap as em
+    h, w = 32, 64
+    sun = em.pixel_directions(h, w)[8, 10]
+    img = np.full((h, w, 3), 0.3)
+    disc = np.degrees(np.arccos(np.clip(em.pixel_directions(h, w) @ sun, -1, 1))) < 6.0
+    img[disc] = 3000.0
+    omega = np.broadcast_to(em.pixel_solid_angles(h, w), (h, w))
+    assert 0.02 < omega[disc].sum() < 0.08               # overfills the default 0.02 sr cap
+    conc, resid, tau = em.split_concentrated(img)
+    assert tau == pytest.approx(0.3) and np.allclose(conc[disc], 3000.0 - 0.3) and not conc[~disc].any()
+    assert np.abs(conc + resid - img).max() <= 1e-12 * img.max()
+    conc, resid, tau = em.split_concentrated(np.full((h, w, 3), 0.3))
+    assert not conc.any() and tau == pytest.approx(0.3)
+
+
 def test_visible_sun_has_one_disc_per_source_and_all_the_concentrated_energy():
     """A sun with an aureole is one disc; two studio lamps 40 degrees apart are two; a map
     without concentrated light has none (the camera then sees the maps)."""
@@ -280,3 +298,32 @@ def test_visible_sun_has_one_disc_per_source_and_all_the_concentrated_energy():
     two = em.visible_sun([studio, studio[:, ::-1].copy()])
     assert two.discs.lamps >= 2
     assert em.visible_sun([sky, overcast]).discs is None
+
+
+def test_moving_sky_conserves_energy_per_channel_and_moves_a_bump_on_the_great_circle():
+    """Displacement interpolation of whole skies (section 3 on the sphere): every in-between
+    sky has (1 - t) E_a + t E_b per channel, the keys come back exactly, and a bright cloud
+    travels along the great circle between its two places instead of fading."""
+    h = 32
+    dirs = em.pixel_directions(h, 2 * h)
+
+    def sky(d, tint):
+        ang = np.degrees(np.arccos(np.clip(dirs @ d, -1, 1)))
+        return (0.2 + 30 * np.exp(-0.5 * (ang / 15.0) ** 2))[..., None] * np.asarray(tint)
+
+    p0, p1 = from_az_el(0, 20), from_az_el(80, 30)
+    a, b = sky(p0, [1.0, 0.8, 0.6]), sky(p1, [0.6, 0.8, 1.0])
+    interp = em.SkyInterpolation(a, b, rows=32)
+    energy = [em.map_energy(a), em.map_energy(b)]
+    assert np.array_equal(interp.at(0.0, h, 2 * h), a.astype(np.float32))
+    for t in (0.25, 0.5, 0.75):
+        img = interp.at(t, 2 * h, 4 * h)  # and resized on the way out
+        assert np.allclose(em.map_energy(img), (1 - t) * energy[0] + t * energy[1], rtol=1e-6)
+        big = em.pixel_directions(2 * h, 4 * h)
+        peak = big[np.unravel_index(np.argmax(img @ em.LUMA), img.shape[:2])]
+        want = Sphere().geodesic(p0[None], p1[None], t)[0]
+        assert np.degrees(np.arccos(np.clip(peak @ want, -1, 1))) < 3.0  # a 2.8-degree output pixel
+    # Half way there is one cloud, not two half-bright ones at the ends.
+    mid = interp.at(0.5, h, 2 * h) @ em.LUMA
+    ends = [mid[np.unravel_index(np.argmax(d @ dirs.reshape(-1, 3).T), mid.shape)] for d in (p0[None], p1[None])]
+    assert max(ends) < 0.5 * mid.max()

@@ -1,8 +1,9 @@
 """Saved animated scenes render the same pixels in a fresh process without the add-on: the
 .blend holds plain keyframes, shape keys, node trees and packed images, no handlers or Python
-drivers. Three scenes: keyed sun lamps, hybrid lighting (residual maps packed in the world),
-and a stipple warp (absolute shape keys, a point cloud / instanced strokes from geometry
-nodes, keyed modifier inputs blending sizes and angles)."""
+drivers. Four scenes: keyed sun lamps under the moving sun discs, hybrid lighting (residual
+maps packed in the world), a stipple warp (absolute shape keys, a point cloud / instanced
+strokes from geometry nodes, keyed modifier inputs blending sizes and angles), and the moving
+sky (an EXR sequence next to the .blend, found by its relative path)."""
 import os
 import subprocess
 import sys
@@ -13,7 +14,7 @@ import pytest
 
 pytest.importorskip("bpy")
 
-SCENES = ("lamps", "hybrid", "stipples")
+SCENES = ("lamps", "hybrid", "stipples", "moving_sky")
 
 BUILD = textwrap.dedent(r"""
     import os, sys, bpy
@@ -39,13 +40,36 @@ BUILD = textwrap.dedent(r"""
         scene.render.resolution_x, scene.render.resolution_y = 48, 32
         return scene
 
+    def small_sky(path, sun, cloud):
+        from displacement_interpolation.core import envmap as em
+        dirs = em.pixel_directions(32, 64)
+        px = np.full((32, 64, 3), 0.3)
+        px += 20.0 * np.exp(-0.5 * ((dirs @ np.array(cloud) - 1.0) / 0.03) ** 2)[..., None]
+        px[dirs @ np.array(sun) > 0.997] = 3000.0
+        img = bpy.data.images.new(os.path.basename(path), 64, 32, float_buffer=True)
+        rgba = np.ones((32, 64, 4), np.float32)
+        rgba[..., :3] = px[::-1]
+        img.pixels.foreach_set(rgba.ravel())
+        img.filepath_raw, img.file_format = path, "OPEN_EXR"
+        img.save()
+        bpy.data.images.remove(img)
+        return path
+
     def maps(kind):
         st = bpy.context.scene.di_settings
         st.envmaps.clear()
-        for name, frame in (("sunrise.exr", 1), ("sunset.exr", 21)):
-            bpy.ops.di.list_add(target="MAPS", filepath=os.path.join(world, name), frame=frame)
+        if kind == "moving_sky":  # frames next to the .blend: it is saved first
+            files = [small_sky(os.path.join(out, "sky_a.exr"), (0.6, 0.6, 0.53), (0.9, 0.2, 0.39)),
+                     small_sky(os.path.join(out, "sky_b.exr"), (-0.5, 0.7, 0.51), (-0.2, 0.95, 0.24))]
+            bpy.ops.wm.save_as_mainfile(filepath=os.path.join(out, kind + ".blend"))
+        else:
+            files = [os.path.join(world, name) for name in ("sunrise.exr", "sunset.exr")]
+        for path, frame in zip(files, (1, 21)):
+            bpy.ops.di.list_add(target="MAPS", filepath=path, frame=frame)
         if kind == "lamps":
             assert bpy.ops.di.animate_envmaps(count=16) == {"FINISHED"}
+        elif kind == "moving_sky":
+            assert bpy.ops.di.animate_envmaps(count=8, visible_sky="MOVING_SKY") == {"FINISHED"}
         else:
             assert bpy.ops.di.animate_envmaps(count=8, hybrid=True) == {"FINISHED"}
         bpy.ops.mesh.primitive_plane_add(size=6)

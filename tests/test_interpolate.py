@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from displacement_interpolation.core import transport
-from displacement_interpolation.core.interpolate import DisplacementInterpolation
+from displacement_interpolation.core.errors import InterpolationError
+from displacement_interpolation.core.interpolate import DisplacementInterpolation, kernel_values
 from displacement_interpolation.core.manifold import Sphere, Torus
 
 
@@ -22,9 +23,11 @@ def test_integral_interpolates_linearly(two_bumps):
     x, f, g, di = two_bumps
     q = np.linspace(-0.5, 1.5, 20001)
     dx = q[1] - q[0]
-    ends = [di.evaluate(t, q).sum() * dx for t in (0.0, 1.0)]
+    # Kernels cut at 8 sigma: a Riemann sum over a kernel cut where it is still 3e-4 of its
+    # peak (the fit's 4 sigma) carries a position-dependent edge error of ~1e-8.
+    ends = [di.evaluate(t, q, cutoff=8.0).sum() * dx for t in (0.0, 1.0)]
     for t in (0.25, 0.5, 0.8):
-        got = di.evaluate(t, q).sum() * dx
+        got = di.evaluate(t, q, cutoff=8.0).sum() * dx
         assert got == pytest.approx((1 - t) * ends[0] + t * ends[1], rel=1e-9)
     # ... and the fits reproduce the inputs' integrals closely (RBF residual ~ 1e-3).
     assert ends[0] == pytest.approx(np.trapezoid(f, x) if hasattr(np, "trapezoid") else np.trapz(f, x), rel=1e-2)
@@ -208,6 +211,42 @@ def test_fast_evaluation_equals_the_direct_sum(manifold, rng):
         else:
             d = M.distance(q[:, None, :], part.centers[None])
         norm = di.manifold.kernel_normalization(part.sigma, q.shape[1])
-        K = np.where(d <= 5.0 * part.sigma, norm * np.exp(-0.5 * (d / part.sigma) ** 2), 0.0)
+        K = np.where(d <= di.cutoff * part.sigma, norm * np.exp(-0.5 * (d / part.sigma) ** 2), 0.0)
         direct = K @ (part.mass * part.sign)
         assert np.abs(di.evaluate(t, q) - direct).max() <= 1e-12 * np.abs(direct).max()
+    # At the keys, h is the fitted function exactly as the fit saw it (same truncation).
+    from displacement_interpolation.core.interpolate import kernel_values
+    for t, side in ((0.0, "fit_f"), (1.0, "fit_g")):
+        fitted = sum(pr.sign * (kernel_values(di.manifold, getattr(pr, side).centers, getattr(pr, side).sigma, q,
+                                              di.cutoff) @ getattr(pr, side).weights) for pr in di.pairs)
+        assert np.abs(di.evaluate(t, q) - fitted).max() <= 1e-12 * np.abs(fitted).max()
+
+
+def test_colour_channels_share_one_plan_and_keep_their_colours(rng):
+    """Multi-channel values: one plan (on the weighted channels) moves every channel, so a
+    red bump and a blue bump keep their colours on the way, each channel's integral is
+    linear in t, and the keys are each channel's fit."""
+    x = rng.random((900, 2))
+    red, blue = np.array([1.0, 0.2, 0.1]), np.array([0.1, 0.3, 1.0])
+    bump = lambda c: np.exp(-0.5 * (((x - c) ** 2).sum(1)) / 0.05 ** 2)[:, None]
+    f = bump([0.25, 0.3]) * red + bump([0.3, 0.75]) * blue
+    g = bump([0.75, 0.35]) * red + bump([0.7, 0.8]) * blue
+    di = DisplacementInterpolation(x, f, x, g, neighbor=6, channel_weights=[0.2126, 0.7152, 0.0722])
+    q = np.stack(np.meshgrid(np.linspace(-0.2, 1.2, 141), np.linspace(-0.2, 1.2, 141)), -1).reshape(-1, 2)
+    dq = (1.4 / 140) ** 2
+    ends = [di.evaluate(t, q, cutoff=8.0).sum(0) * dq for t in (0.0, 1.0)]
+    for t in (0.3, 0.5):
+        h = di.evaluate(t, q)
+        assert h.shape == (q.shape[0], 3)
+        assert np.allclose(di.evaluate(t, q, cutoff=8.0).sum(0) * dq, (1 - t) * ends[0] + t * ends[1], rtol=1e-6)
+        for colour, (p0, p1) in ((red, ([0.25, 0.3], [0.75, 0.35])), (blue, ([0.3, 0.75], [0.7, 0.8]))):
+            mid = (1 - t) * np.array(p0) + t * np.array(p1)
+            k = np.argmin(((q - mid) ** 2).sum(1))
+            assert np.allclose(h[k] / h[k].sum(), colour / colour.sum(), atol=0.02)   # no colour drift
+    fitted = [kernel_values(di.manifold, di.pairs[0].fit_f.centers, di.pairs[0].fit_f.sigma, q, di.cutoff)
+              @ di.pairs[0].channels_f[:, c] for c in range(3)]
+    assert np.abs(di.evaluate(0.0, q) - np.stack(fitted, 1)).max() <= 1e-12 * np.abs(fitted).max()
+    with pytest.raises(InterpolationError, match="bands=1"):
+        DisplacementInterpolation(x, f, x, g, bands=2)
+    with pytest.raises(InterpolationError, match="non-negative"):
+        DisplacementInterpolation(x, -f, x, g)

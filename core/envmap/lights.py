@@ -174,7 +174,8 @@ def split_concentrated(image, solid_angle=defaults.CONCENTRATED_SOLID_ANGLE, *, 
     sources, to become moving lamps) and a residual that stays in the world.
 
     The threshold tau is the luminance above which the brightest pixels cover ``solid_angle``
-    steradians (default 0.02 sr, a cap of ~4.5 degrees radius); each pixel brighter than tau
+    steradians (default 0.02 sr, a cap of ~4.5 degrees radius; a flat-topped source that
+    overfills it by up to 4x is taken whole); each pixel brighter than tau
     keeps tau in the residual and gives the excess to the concentrated part, colour kept.
     concentrated + residual == image exactly, so no energy is lost or counted twice.
     Returns (concentrated, residual, tau)."""
@@ -186,8 +187,15 @@ def split_concentrated(image, solid_angle=defaults.CONCENTRATED_SOLID_ANGLE, *, 
     omega = np.broadcast_to(pixel_solid_angles(h, w), (h, w))
     order = np.argsort(lum, axis=None)[::-1]
     covered = np.cumsum(omega.ravel()[order])
-    k = int(np.searchsorted(covered, solid_angle))
-    tau = float(lum.ravel()[order[min(k, order.size - 1)]])
+    k = min(int(np.searchsorted(covered, solid_angle)), order.size - 1)
+    flat = lum.ravel()[order]
+    tau = float(flat[k])
+    # A source of one flat brightness (a clipped or synthetic sun) that overfills the cap
+    # would give nothing above tau: it goes whole with the cap, down to the next lower
+    # luminance, unless the tie is the sky itself (4x the cap or more).
+    tied = int(np.searchsorted(-flat, -tau, side="right"))
+    if flat[0] == tau and covered[tied - 1] <= 4 * solid_angle:
+        tau = float(flat[tied]) if tied < flat.size else 0.0
     scale = np.where(lum > tau, tau / np.where(lum > 0, lum, 1.0), 1.0)[..., None]
     residual = img * scale
     concentrated = img - residual
