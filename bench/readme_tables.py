@@ -122,7 +122,7 @@ def interpolate_table():
     sky = {env: d["moving_sky"] for env, d in runs.items() if d and d.get("moving_sky")}
     sky_text = ""
     if sky:
-        parts = [f"{ENVS[env]}: {sec(s['segment_seconds'])} s per segment (fit and transport of three channels), "
+        parts = [f"{ENVS[env]}: {sec(s['segment_seconds'])} s per segment (three channel fits, one transport), "
                  f"{sec(s['frame_seconds'])} s per {s['frame_size'][1]} × {s['frame_size'][0]} frame" for env, s in sky.items()]
         first = next(iter(sky.values()))
         sky_text = (f"\n\nMoving Sky between the bundled {' and '.join(first['maps'])} ({first['map_size'][1]} × "
