@@ -11,7 +11,8 @@ model itself at that time (the reference the maps never showed). day_animation.m
 ours beside the cross-fade. The sun of skies baked half-way between keys, never given to
 the interpolation, is compared with the lamps' sun (printed in degrees).
 Bundled maps: Blender's CC0 sunrise.exr -> sunset.exr, rows ours / cross-faded lamp sets /
-the cross-faded maps as world light (bundled_comparison.png).
+the cross-faded maps as world light (bundled_comparison.png), and the sky itself between
+them with Visible Sky: Moving Sky beside the cross-fade (moving_sky.png).
 """
 import os
 import sys
@@ -232,6 +233,35 @@ def bundled(args, out):
     print(f"[sun_motion] wrote {out}/bundled_comparison.png")
 
 
+def moving_sky(args, out):
+    """What the camera sees of the sky itself with Visible Sky: Moving Sky, as the add-on
+    writes it (the residual skies of sunrise.exr and sunset.exr, the sun's excess taken out:
+    it travels as a disc on top), beside the cross-fade, as equirectangular strips."""
+    from displacement_interpolation.core import envmap
+    world_dir = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
+    maps = [envmap.validate(envmap.load(os.path.join(world_dir, n)))[0] for n in ("sunrise.exr", "sunset.exr")]
+    residuals = [envmap.split_concentrated(m)[1] for m in maps]
+    sky = envmap.SkyInterpolation(*residuals, rows=16 if args.quick else envmap.sky.SAMPLE_ROWS)
+    height = 32 if args.quick else 128
+    times = np.linspace(0.0, 1.0, args.shots)
+    exposure = 1.0 / np.percentile(np.concatenate([r.ravel() for r in residuals]), 99.0)
+
+    def display(img):  # a simple filmic curve, the same exposure for every strip
+        x = exposure * np.asarray(img, np.float64)
+        rgba = np.ones(x.shape[:2] + (4,), np.float32)
+        rgba[..., :3] = (x / (1.0 + x)) ** (1 / 2.2)
+        return rgba
+
+    ours = [display(sky.at(float(t), height, 2 * height)) for t in times]
+    fade = [display((1 - t) * envmap.sky.resize(residuals[0], height, 2 * height)
+                    + t * envmap.sky.resize(residuals[1], height, 2 * height)) for t in times]
+    sheet = common.contact_sheet([ours, fade], row_titles=["ours: the sky moves", "cross-fade"],
+                                 column_titles=[f"t = {t:.2f}" for t in times],
+                                 title="moving sky: sunrise.exr to sunset.exr, without the sun disc")
+    common.write_png(os.path.join(out, "moving_sky.png"), sheet)
+    print(f"[sun_motion] wrote {out}/moving_sky.png")
+
+
 def main():
     args = common.parse(__doc__.splitlines()[0], lambda ap: (
         ap.add_argument("--lights", type=int, default=64),
@@ -244,6 +274,7 @@ def main():
     t0 = time.perf_counter()
     day(args, out)
     bundled(args, out)
+    moving_sky(args, out)
     print(f"[sun_motion] done in {time.perf_counter() - t0:.0f} s")
 
 

@@ -135,7 +135,7 @@ def small_sky(path, sun, cloud):
     return str(path)
 
 
-def test_moving_sky_writes_frames_next_to_the_blend_and_the_world_plays_them(tmp_path):
+def test_moving_sky_writes_frames_next_to_the_blend_and_the_world_plays_them(tmp_path, monkeypatch):
     maps = [small_sky(tmp_path / "a.exr", direction(20, 0), direction(10, 60)),
             small_sky(tmp_path / "b.exr", direction(40, 50), direction(15, 150))]
     fill_list("MAPS", [(maps[0], 1), (maps[1], 5)])
@@ -163,3 +163,20 @@ def test_moving_sky_writes_frames_next_to_the_blend_and_the_world_plays_them(tmp
     assert bpy.ops.di.animate_envmaps(count=8, visible_sky="MOVING_SKY") == {"FINISHED"}
     assert len(list(folder.glob("*.exr"))) == 5
     assert any(n.name.startswith("DI Sun Disc") for n in bpy.context.scene.world.node_tree.nodes)
+    # A cancel half way through the frames keeps the last result whole: its folder, its world.
+    from displacement_interpolation.core import envmap as core_envmap
+    from displacement_interpolation.core.errors import OperationCancelled
+    real = core_envmap.sky_frames
+
+    def cancelled_after_two(*args, **kwargs):
+        for k, item in enumerate(real(*args, **kwargs)):
+            if k == 2:
+                raise OperationCancelled("cancelled")
+            yield item
+
+    monkeypatch.setattr(core_envmap, "sky_frames", cancelled_after_two)
+    world, stamps = bpy.context.scene.world.name, {p.name: p.stat().st_mtime_ns for p in folder.glob("*.exr")}
+    assert bpy.ops.di.animate_envmaps(count=8, visible_sky="MOVING_SKY") == {"CANCELLED"}
+    assert not (tmp_path / "shot_di_sky.partial").exists()
+    assert {p.name: p.stat().st_mtime_ns for p in folder.glob("*.exr")} == stamps
+    assert bpy.context.scene.world.name == world

@@ -41,6 +41,8 @@ def test_demo_runs_and_writes_its_sheets_and_animations(tmp_path):
     assert px[..., :3].std() > 0.05  # renders and labels, not a blank sheet
     assert movie_frames(str(sun / "day_animation.mp4"))[0] == 5  # --quick: five frames, ours | cross-fade
     assert (sun / "bundled_comparison.png").is_file()
+    size, px = sheet(str(sun / "moving_sky.png"))  # two rows of three 64 x 32 skies
+    assert size[0] > 3 * 64 and size[1] > 2 * 32 and px[..., :3].std() > 0.05
     assert "held-out sky" in proc.stdout and "sun error" in proc.stdout
     warp = tmp_path / "stipple_warp"
     assert movie_frames(str(warp / "animation.mp4"))[0] == 4
