@@ -99,9 +99,11 @@ def lipschitz_constant(A):
     return 1.05 * float(np.linalg.norm(A @ v)) ** 2
 
 
-def nonnegative_least_squares(A, f, target=1e-3, max_iter=3000, x0=None, lip=None):
+def nonnegative_least_squares(A, f, target=1e-3, max_iter=3000, x0=None, lip=None, stall=1e-3):
     """min ||A w - f||_2 subject to w >= 0 for a sparse A, by accelerated projected gradient
-    (FISTA with adaptive restart). Stops once ||A w - f|| <= target * ||f|| or at max_iter.
+    (FISTA with adaptive restart). Stops once ||A w - f|| <= target * ||f||, once 100
+    iterations improved the residual by less than ``stall`` (relative: the target cannot be
+    reached, e.g. a hard edge the kernels cannot follow), or at max_iter.
     ``lip``: A's :func:`lipschitz_constant`, when the caller has it."""
     At = A.T.tocsr()
     if lip is None:
@@ -110,6 +112,7 @@ def nonnegative_least_squares(A, f, target=1e-3, max_iter=3000, x0=None, lip=Non
     z, tk = w.copy(), 1.0
     norm_f = float(np.linalg.norm(f))
     best_w, best_r = w, np.inf
+    history = []                          # best residual at every 10th iteration
     for it in range(max_iter):
         r = A @ z - f
         w_new = np.maximum(z - (At @ r) / lip, 0.0)
@@ -125,6 +128,9 @@ def nonnegative_least_squares(A, f, target=1e-3, max_iter=3000, x0=None, lip=Non
             if res < best_r:
                 best_w, best_r = w, res
             if res <= target * norm_f:
+                break
+            history.append(best_r)
+            if len(history) > 10 and best_r > (1.0 - stall) * history[-11]:
                 break
     res = float(np.linalg.norm(A @ w - f))
     return (w, res) if res <= best_r else (best_w, best_r)
@@ -154,10 +160,17 @@ class KernelSystem:
             np.array_equal(sigma, self.sigma)
 
 
+# RBF weights below this fraction of the largest are dropped after the fit: they hold about
+# 1e-6 of the mass on the Figure 7 inputs (1000x below the fit's own 1e-3 target) but are a
+# third of the nonzero weights, and every one would be a source or target of the transport.
+PRUNE = 1e-6
+
+
 def fit_rbf(manifold, points, values, neighbor=10, cutoff=4.0, sigma=None, target=1e-3, max_iter=3000,
-            system=None):
+            system=None, prune=PRUNE):
     """Non-negative least squares fit of Gaussian RBFs centred at the samples (Eq. 2), on a
-    truncated (sparse) kernel matrix (``system``: a KernelSystem of these samples to reuse)."""
+    truncated (sparse) kernel matrix (``system``: a KernelSystem of these samples to reuse).
+    Weights below ``prune`` times the largest are set to zero; the residual includes that."""
     values = np.asarray(values, float)
     if (values < 0).any():
         raise InterpolationError("fit_rbf needs non-negative values (split signed functions first)")
@@ -175,6 +188,8 @@ def fit_rbf(manifold, points, values, neighbor=10, cutoff=4.0, sigma=None, targe
     x0 = values / np.maximum(system.overlap, 1e-300)
     ws, _ = nonnegative_least_squares(system.scaled, values, target=target, max_iter=max_iter, x0=x0, lip=system.lip)
     w = ws / system.peak
+    if prune > 0 and w.size:
+        w = np.where(w >= prune * w.max(), w, 0.0)
     residual = float(np.linalg.norm(system.A @ w - values) / norm_f)
     return RBFFit(points, sigma, w, residual)
 
