@@ -466,11 +466,10 @@ class DisplacementInterpolation:
         part = self.particles(t)
         cutoff = self.cutoff if cutoff is None else cutoff
         live = np.flatnonzero(part.mass > 0)
-        signed = part.mass * part.sign
         if self.channels is not None:  # (N, C): one Gaussian sum per channel
             return np.stack([self._gaussian_sum(part, live, part.channel_mass[:, c], q, cutoff, chunk)
                              for c in range(self.channels)], axis=1)
-        return self._gaussian_sum(part, live, signed, q, cutoff, chunk)
+        return self._gaussian_sum(part, live, part.mass * part.sign, q, cutoff, chunk)
 
     def _gaussian_sum(self, part, live, mass, q, cutoff, chunk):
         if self.manifold.name in ("euclidean", "sphere") and q.shape[1] <= 8:

@@ -95,6 +95,14 @@ def rng():
     return np.random.default_rng(12345)
 
 
+def random_masses(rng, n, m, floor):
+    """Points in the unit square and masses floor + U(0, 1), each side normalised to 1
+    (drawn in this order: x, y, a, b)."""
+    x, y = rng.random((n, 2)), rng.random((m, 2))
+    a, b = rng.random(n) + floor, rng.random(m) + floor
+    return x, y, a / a.sum(), b / b.sum()
+
+
 def fill_list(target, entries):
     """Set a Displacement panel list ("MAPS" or "IMAGES") to (path, frame) entries through
     the list operators, as clicks (or a script) would."""

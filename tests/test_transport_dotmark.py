@@ -9,7 +9,7 @@ import numpy as np
 import ot
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, random_masses
 from displacement_interpolation.core import transport as tr
 from test_transport_scale import chunked_certificate
 
@@ -41,9 +41,7 @@ def test_shapes_have_many_zero_bins_and_certify():
 
 def test_20k_random_masses_certified(rng):
     n = 20000
-    x, y = rng.random((n, 2)), rng.random((n, 2))
-    a, b = rng.random(n) + 0.01, rng.random(n) + 0.01
-    a, b = a / a.sum(), b / b.sum()
+    x, y, a, b = random_masses(rng, n, n, 0.01)
     res = tr.solve(a, b, x, y)
     assert res.warm_started
     chunked_certificate(res, x, y, a, b)

@@ -7,6 +7,7 @@ import numpy as np
 import ot
 import pytest
 
+from conftest import random_masses
 from displacement_interpolation.core import transport as tr
 
 
@@ -84,9 +85,7 @@ def test_20k_two_different_shapes_certified(rng):
 
 def test_random_masses_match_pot_and_certify(rng):
     n, m = 3000, 3700
-    x, y = rng.random((n, 2)), rng.random((m, 2))
-    a, b = rng.random(n) + 0.01, rng.random(m) + 0.01
-    a, b = a / a.sum(), b / b.sum()
+    x, y, a, b = random_masses(rng, n, m, 0.01)
     res = tr.solve(a, b, x, y)
     chunked_certificate(res, x, y, a, b)
     pot = ot.emd2(a, b, ot.dist(x, y), numItermax=10**8)
@@ -166,9 +165,7 @@ def test_multiscale_start_is_used_and_cuts_pivots(rng):
     """Non-uniform masses: the refined coarse optimum is the starting basis (a cold start
     would need several times the pivots); the certificate is the same."""
     n = 6000
-    x, y = rng.random((n, 2)), rng.random((n, 2))
-    a, b = rng.random(n) + 0.01, rng.random(n) + 0.01
-    a, b = a / a.sum(), b / b.sum()
+    x, y, a, b = random_masses(rng, n, n, 0.01)
     warm = tr.solve(a, b, x, y)
     cold = tr.solve(a, b, x, y, multiscale=False)
     assert warm.warm_started and not cold.warm_started
@@ -179,9 +176,7 @@ def test_multiscale_start_is_used_and_cuts_pivots(rng):
 
 def test_warm_start_from_the_optimum_needs_no_pivot_and_any_support_is_safe(rng):
     n, m = 700, 900
-    x, y = rng.random((n, 2)), rng.random((m, 2))
-    a, b = rng.random(n) + 0.1, rng.random(m) + 0.1
-    a, b = a / a.sum(), b / b.sum()
+    x, y, a, b = random_masses(rng, n, m, 0.1)
     opt = tr.solve(a, b, x, y, multiscale=False)
     again = tr.solve(a, b, x, y, warm=(opt.source, opt.target, opt.mass))
     assert again.warm_started and again.iterations == 0 and again.cost == pytest.approx(opt.cost, rel=1e-14)
