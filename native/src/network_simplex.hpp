@@ -187,7 +187,7 @@ class TransportSimplex {
       if (out_of_time()) return TIME_LIMIT;
       if (ctl_) ctl_->phase.store(2);
       for (int64_t k; (k = price_shortlist()) >= 0;) {
-        pivot(cand_i_[k], cand_j_[k], cand_c_[k]);
+        pivot(static_cast<int32_t>(k / per_source_), cand_j_[k], cand_c_[k]);
         ++iterations_;
         if (opt_.max_iterations > 0 && iterations_ >= opt_.max_iterations) return ITERATION_LIMIT;
         if ((iterations_ & 1023) == 0) {
@@ -238,12 +238,15 @@ class TransportSimplex {
   bool warm_started_ = false;
   std::chrono::steady_clock::time_point start_;
 
-  // Spanning tree: parent, flow on the arc to the parent, potential and children.
+  // Spanning tree: parent, flow on the arc to the parent, potential.
   // The orientation of a node's tree arc is implied by its side: a source's arc points
   // to its parent (source -> target or source -> root), a target's arc points to it.
-  std::vector<int32_t> parent_, first_child_, next_sib_, prev_sib_;
+  std::vector<int32_t> parent_;
   std::vector<int64_t> flow_;
-  std::vector<double> pi_;  // reduced cost of arc a->b is c_ab - pi[a] + pi[b]
+  // The potential of node v is pi_[v] + btag_[block of v's token] (the tour below); the
+  // reduced cost of arc a->b is c_ab - pi(a) + pi(b). After recompute_potentials every tag
+  // is zero and pi_ holds the potentials themselves.
+  std::vector<double> pi_;
   // |pi| at the last recompute (exact there, in double-double): rounding noise in a reduced
   // cost is a few ulps of |c| + mag[a] + mag[b] + 2 shift_budget_.
   std::vector<double> mag_;
@@ -253,9 +256,11 @@ class TransportSimplex {
   int64_t stamp_ = 0;
 
   // Shortlist of candidate arcs with cached costs.
-  std::vector<int32_t> cand_i_, cand_j_;
+  // Source i's candidates are entries [i * per_source_, (i + 1) * per_source_).
+  std::vector<int32_t> cand_j_;
   std::vector<double> cand_c_;
-  size_t cand_pos_ = 0;
+  int32_t per_source_ = 0;
+  int32_t cand_pos_ = 0;  // the source where the next block search starts
 
   bool out_of_time() const {
     if (opt_.max_seconds <= 0) return false;
@@ -263,35 +268,202 @@ class TransportSimplex {
     return s > opt_.max_seconds;
   }
 
-  void unlink(int32_t v) {
-    const int32_t par = parent_[v];
-    if (prev_sib_[v] >= 0) next_sib_[prev_sib_[v]] = next_sib_[v];
-    else first_child_[par] = next_sib_[v];
-    if (next_sib_[v] >= 0) prev_sib_[next_sib_[v]] = prev_sib_[v];
+  // ---- The tree as an Euler tour in blocks ----
+  // A pivot shifts the potentials of a whole subtree (on non-degenerate problems ~10 % of
+  // the tree, measured), and walking it dominated the solve. Here the tree is kept as its
+  // Euler tour: a sequence of tokens, one per node (v) and two per tree arc, down(v) when the
+  // tour enters v from its parent and up(v) when it returns, so that a subtree is the run
+  // from its root's down token to its up token. The sequence is cut into blocks of at most
+  // block_ tokens with one potential offset (tag) each: shifting a subtree is one tag per
+  // block, and re-hanging it (cut, re-root at the entering node, insert) splits and merges a
+  // few blocks. A pivot then costs O(cycle + block_ + subtree / block_) instead of
+  // O(subtree). Adjacent blocks hold more than block_ tokens together (merged otherwise).
+  struct TokenPlace {
+    int32_t blk, idx;
+  };
+  std::vector<TokenPlace> place_;  // per token: node v, down(v) = N + v, up(v) = 2N + v
+  std::vector<int32_t> items_;     // block b's tokens at [b * block_, b * block_ + bsize_[b])
+  std::vector<int32_t> bsize_, bnext_, bprev_, free_blocks_;
+  std::vector<double> btag_;
+  std::vector<int32_t> stem_;
+  std::vector<TokenPlace> stem_down_, stem_up_;
+  int32_t block_ = 64;
+
+  int32_t down_token(int32_t v) const { return nodes_count() + v; }
+  int32_t up_token(int32_t v) const { return 2 * nodes_count() + v; }
+  double pi(int32_t v) const { return pi_[v] + btag_[place_[v].blk]; }
+
+  int32_t new_block() {
+    int32_t b;
+    if (!free_blocks_.empty()) {
+      b = free_blocks_.back();
+      free_blocks_.pop_back();
+    } else {
+      b = static_cast<int32_t>(bsize_.size());
+      bsize_.push_back(0), bnext_.push_back(-1), bprev_.push_back(-1), btag_.push_back(0.0);
+      items_.resize(items_.size() + block_);
+    }
+    bsize_[b] = 0, bnext_[b] = bprev_[b] = -1, btag_[b] = 0.0;
+    return b;
   }
-  void link(int32_t v, int32_t par) {
-    parent_[v] = par;
-    prev_sib_[v] = -1;
-    next_sib_[v] = first_child_[par];
-    if (first_child_[par] >= 0) prev_sib_[first_child_[par]] = v;
-    first_child_[par] = v;
+  int32_t* block_items(int32_t b) { return items_.data() + static_cast<size_t>(b) * block_; }
+  void put(int32_t b, int32_t k, int32_t token) {
+    block_items(b)[k] = token;
+    place_[token] = {b, k};
+  }
+  void link_blocks(int32_t a, int32_t b) {  // a then b (either may be -1)
+    if (a >= 0) bnext_[a] = b;
+    if (b >= 0) bprev_[b] = a;
+  }
+  // Makes `token` the first of its block (the tokens from it on move to a new block with
+  // the same tag, so no potential changes); returns that block.
+  int32_t split_before(int32_t token) {
+    const TokenPlace at = place_[token];
+    if (at.idx == 0) return at.blk;
+    const int32_t nb = new_block();
+    btag_[nb] = btag_[at.blk];
+    const int32_t count = bsize_[at.blk] - at.idx;
+    for (int32_t k = 0; k < count; ++k) put(nb, k, block_items(at.blk)[at.idx + k]);
+    bsize_[nb] = count;
+    bsize_[at.blk] = at.idx;
+    link_blocks(nb, bnext_[at.blk]);
+    link_blocks(at.blk, nb);
+    return nb;
+  }
+  // Makes `token` the last of its block; returns that block.
+  int32_t split_after(int32_t token) {
+    const TokenPlace at = place_[token];
+    if (at.idx + 1 < bsize_[at.blk]) split_before(block_items(at.blk)[at.idx + 1]);
+    return at.blk;
+  }
+  // Moves the block after b into b when both fit in one (potentials kept: each node token
+  // takes the difference of the two tags).
+  void merge_next(int32_t b) {
+    const int32_t y = bnext_[b];
+    if (y < 0 || bsize_[b] + bsize_[y] > block_) return;
+    const double d = btag_[y] - btag_[b];
+    const int32_t base = bsize_[b], count = bsize_[y], nodes = nodes_count();
+    for (int32_t k = 0; k < count; ++k) {
+      const int32_t token = block_items(y)[k];
+      if (token < nodes) pi_[token] += d;
+      put(b, base + k, token);
+    }
+    bsize_[b] += count;
+    link_blocks(b, bnext_[y]);
+    bsize_[y] = -1;
+    free_blocks_.push_back(y);
+  }
+  void tidy(int32_t b) {
+    if (b < 0 || bsize_[b] < 0) return;
+    if (bprev_[b] >= 0) {
+      const int32_t a = bprev_[b];
+      merge_next(a);
+      if (bsize_[b] < 0) b = a;
+    }
+    merge_next(b);
+  }
+
+  // Re-hangs the subtree of stem_.back() (the node whose tree arc leaves) from p by the
+  // entering arc (p, stem_[0]), re-rooted at stem_[0], and shifts its potentials.
+  void retour(int32_t p, double shift) {
+    const int32_t w = stem_.back(), q = stem_.front();
+    // Cut w's tour out, its down and up tokens in blocks of their own.
+    split_before(down_token(w));
+    const int32_t sd = split_after(down_token(w));
+    split_before(up_token(w));
+    const int32_t su = split_after(up_token(w));
+    const int32_t before = bprev_[sd], after = bnext_[su];
+    link_blocks(before, after);
+    // Re-root it at q: the tour rotated to start at q's token.
+    const int32_t bq = split_before(q);
+    const int32_t first = bnext_[sd], last = bprev_[su];
+    if (bq != first) {
+      const int32_t end_of_rest = bprev_[bq];
+      link_blocks(sd, bq);
+      link_blocks(last, first);
+      link_blocks(end_of_rest, su);
+    }
+    for (int32_t b = bnext_[sd]; b != su; b = bnext_[b]) btag_[b] += shift;
+    // Along the stem the arcs turn round: the tokens of stem_[i]'s arc to stem_[i+1] now
+    // belong to stem_[i+1] (down and up swapped), and w's freed tokens become q's.
+    const size_t k = stem_.size() - 1;
+    stem_down_.resize(k), stem_up_.resize(k);
+    for (size_t h = 0; h < k; ++h) stem_down_[h] = place_[down_token(stem_[h])], stem_up_[h] = place_[up_token(stem_[h])];
+    put(sd, 0, down_token(q));
+    put(su, 0, up_token(q));
+    for (size_t h = 0; h < k; ++h) {
+      put(stem_up_[h].blk, stem_up_[h].idx, down_token(stem_[h + 1]));
+      put(stem_down_[h].blk, stem_down_[h].idx, up_token(stem_[h + 1]));
+    }
+    // Insert it right after p's token (a place where the tour is at p).
+    const int32_t bp = split_after(p);
+    const int32_t next = bnext_[bp];
+    link_blocks(bp, sd);
+    link_blocks(su, next);
+    tidy(before);
+    tidy(sd);
+    tidy(su);
+    tidy(first);
+  }
+
+  // The tour of the tree in parent_ (children in any order), in fresh blocks with zero tags,
+  // and the potentials summed along it (see recompute_potentials).
+  template <class Visit>
+  void build_tour(Visit visit) {
+    const int32_t nodes = nodes_count();
+    std::vector<int32_t> start(nodes + 1, 0), child(nodes > 0 ? nodes - 1 : 0);
+    for (int32_t v = 0; v < nodes; ++v)
+      if (v != root_) ++start[parent_[v] + 1];
+    for (int32_t v = 0; v < nodes; ++v) start[v + 1] += start[v];
+    std::vector<int32_t> fill(start.begin(), start.end() - 1);
+    for (int32_t v = 0; v < nodes; ++v)
+      if (v != root_) child[fill[parent_[v]]++] = v;
+    bsize_.clear(), bnext_.clear(), bprev_.clear(), btag_.clear(), free_blocks_.clear(), items_.clear();
+    place_.assign(3 * static_cast<size_t>(nodes), {-1, -1});
+    int32_t cur = new_block();
+    auto append = [&](int32_t token) {
+      if (bsize_[cur] == block_) {
+        const int32_t nb = new_block();
+        link_blocks(cur, nb);
+        cur = nb;
+      }
+      put(cur, bsize_[cur]++, token);
+    };
+    // Depth-first, parents before children; `fill` is reused as each node's next child.
+    for (int32_t v = 0; v < nodes; ++v) fill[v] = start[v];
+    std::vector<int32_t> stack{root_};
+    append(root_);
+    while (!stack.empty()) {
+      const int32_t v = stack.back();
+      if (fill[v] < start[v + 1]) {
+        const int32_t c = child[fill[v]++];
+        append(down_token(c));
+        visit(c);
+        append(c);
+        stack.push_back(c);
+      } else {
+        stack.pop_back();
+        if (v != root_) append(up_token(v));
+      }
+    }
   }
 
   void init_tree(const std::vector<int64_t>& supply, const std::vector<int64_t>& demand) {
     const int32_t nodes = root_ + 1;
+    // Blocks of ~sqrt(tokens)/4: a pivot's splits and merges cost ~block_, its subtree
+    // shift ~(subtree tokens)/block_, and subtrees are ~10 % of the tree.
+    block_ = std::max<int32_t>(32, static_cast<int32_t>(std::sqrt(3.0 * nodes) / 4.0));
     parent_.assign(nodes, -1);
-    first_child_.assign(nodes, -1);
-    next_sib_.assign(nodes, -1);
-    prev_sib_.assign(nodes, -1);
     flow_.assign(nodes, 0);
     pi_.assign(nodes, 0.0);
     mag_.assign(nodes, 0.0);
     mark_.assign(nodes, 0);
     for (int32_t v = root_ - 1; v >= 0; --v) {
-      link(v, root_);
-      if (v < ns_) flow_[v] = supply[v], pi_[v] = 0.0;
-      else flow_[v] = demand[v - ns_], pi_[v] = -big_m_, mag_[v] = big_m_;
+      parent_[v] = root_;
+      if (v < ns_) flow_[v] = supply[v];
+      else flow_[v] = demand[v - ns_];
     }
+    recompute_potentials();
   }
 
   // A strongly feasible spanning tree from a feasible plan's support: each component hangs
@@ -390,10 +562,9 @@ class TransportSimplex {
       }
     }
     // Install the tree: the forest's arcs, and one root arc per component.
-    for (int32_t v = 0; v <= root_; ++v) first_child_[v] = next_sib_[v] = prev_sib_[v] = -1;
     for (size_t h = order.size(); h-- > 0;) {
       const int32_t v = order[h];
-      link(v, bfs_parent[v] < 0 ? root_ : bfs_parent[v]);
+      parent_[v] = bfs_parent[v] < 0 ? root_ : bfs_parent[v];
       flow_[v] = arc_flow[v];
     }
     parent_[root_] = -1;
@@ -408,34 +579,17 @@ class TransportSimplex {
     return v < ns_ ? c_(v, par - ns_) : c_(par, v - ns_);
   }
 
-  // Preorder walk of the subtree below `top` (excluding top), parents before children.
-  template <class Visit>
-  void walk_below(int32_t top, Visit visit) {
-    int32_t v = first_child_[top];
-    if (v < 0) return;
-    for (;;) {
-      visit(v);
-      if (first_child_[v] >= 0) {
-        v = first_child_[v];
-        continue;
-      }
-      while (v != top && next_sib_[v] < 0) v = parent_[v];
-      if (v == top) return;
-      v = next_sib_[v];
-    }
-  }
-
   // Potentials from the tree, summed along each root path in double-double arithmetic:
   // a path of thousands of large costs of alternating sign would otherwise lose digits in
   // proportion to its length, and the reduced costs near zero that decide optimality are
   // differences of such sums. Each result is then within an ulp of the exact sum, so its
-  // noise bound is just its own magnitude.
+  // noise bound is just its own magnitude. The tour is rebuilt with it (zero tags).
   void recompute_potentials() {
     shift_budget_ = 0.0;
     pi_[root_] = 0.0;
     mag_[root_] = 0.0;
     pi_low_.assign(nodes_count(), 0.0);
-    walk_below(root_, [&](int32_t v) {
+    build_tour([&](int32_t v) {
       const int32_t par = parent_[v];
       const double c = v < ns_ ? tree_arc_cost(v) : -tree_arc_cost(v);
       const double hi = pi_[par], s = hi + c;
@@ -449,27 +603,35 @@ class TransportSimplex {
   }
   int32_t nodes_count() const { return root_ + 1; }
 
-  // Block search over the shortlist: returns the most negative arc of the first block
-  // that holds an eligible arc, or -1 when no shortlist arc is eligible.
+  // Block search over the shortlist, by source (one potential per source for its whole
+  // list): returns the most negative arc of the first block of sources that holds an
+  // eligible arc, or -1 when no shortlist arc is eligible.
   int64_t price_shortlist() {
-    const size_t count = cand_i_.size();
-    if (count == 0) return -1;
-    const size_t block = std::max<size_t>(64, static_cast<size_t>(std::sqrt(static_cast<double>(count))));
+    if (cand_j_.empty()) return -1;
+    const int32_t k = per_source_;
+    const size_t count = cand_j_.size();
+    const int32_t block = std::max<int32_t>(
+        1, static_cast<int32_t>(std::max<size_t>(64, static_cast<size_t>(std::sqrt(static_cast<double>(count)))) / k));
     double best = 0.0;
     int64_t best_k = -1;
-    size_t in_block = 0;
-    size_t k = cand_pos_;
-    for (size_t seen = 0; seen < count; ++seen) {
-      const int32_t a = cand_i_[k], b = ns_ + cand_j_[k];
-      const double r = cand_c_[k] - pi_[a] + pi_[b];
-      if (r < best && violates(r, cand_c_[k], mag_[a], mag_[b])) best = r, best_k = static_cast<int64_t>(k);
-      if (++k == count) k = 0;
+    int32_t in_block = 0;
+    int32_t i = cand_pos_;
+    for (int32_t seen = 0; seen < ns_; ++seen) {
+      const double pu = pi(i), mu = mag_[i];
+      const size_t base = static_cast<size_t>(i) * k;
+      for (int32_t q = 0; q < k; ++q) {
+        const int32_t b = ns_ + cand_j_[base + q];
+        const double c = cand_c_[base + q];
+        const double r = c - pu + pi(b);
+        if (r < best && violates(r, c, mu, mag_[b])) best = r, best_k = static_cast<int64_t>(base + q);
+      }
+      if (++i == ns_) i = 0;
       if (++in_block == block) {
         if (best_k >= 0) break;
         in_block = 0;
       }
     }
-    cand_pos_ = k;
+    cand_pos_ = i;
     return best_k;
   }
 
@@ -482,14 +644,11 @@ class TransportSimplex {
 
   // Returns true on the first pass (the shortlist was just allocated).
   bool allocate_shortlist() {
-    if (!cand_i_.empty()) return false;
-    const int k = static_candidates() + dynamic_candidates();
-    const size_t total = static_cast<size_t>(ns_) * k;
-    cand_i_.assign(total, 0);
+    if (!cand_j_.empty()) return false;
+    per_source_ = static_candidates() + dynamic_candidates();
+    const size_t total = static_cast<size_t>(ns_) * per_source_;
     cand_j_.assign(total, 0);
     cand_c_.assign(total, 0.0);
-    for (int32_t i = 0; i < ns_; ++i)
-      for (int q = 0; q < k; ++q) cand_i_[static_cast<size_t>(i) * k + q] = i;
     return true;
   }
 
@@ -681,7 +840,7 @@ class TransportSimplex {
 
   void pivot(int32_t i, int32_t j, double cij) {
     const int32_t s = i, t = ns_ + j;
-    const double r = cij - pi_[s] + pi_[t];
+    const double r = cij - pi(s) + pi(t);
     // The cycle is s -> t (entering arc), the tree path t .. join, then join .. s.
     // The apex: climb from both ends at once, each marking its way, until one meets the
     // other's path (no depths to keep up to date in the subtree walk below).
@@ -718,22 +877,22 @@ class TransportSimplex {
     const int32_t q = out_on_source_side ? s : t;
     const int32_t p = out_on_source_side ? t : s;
     const double shift = out_on_source_side ? r : -r;
-    int32_t prev = p, v = q;
-    int64_t carry = delta;
-    for (;;) {
-      const int32_t next = parent_[v];
-      const int64_t next_flow = flow_[v];
-      unlink(v);
-      link(v, prev);
-      flow_[v] = carry;
+    stem_.clear();
+    for (int32_t v = q;; v = parent_[v]) {
+      stem_.push_back(v);
       if (v == out) break;
+    }
+    retour(p, shift);
+    int32_t prev = p;
+    int64_t carry = delta;
+    for (const int32_t v : stem_) {
+      const int64_t next_flow = flow_[v];
+      parent_[v] = prev;
+      flow_[v] = carry;
       prev = v;
-      v = next;
       carry = next_flow;
     }
-    pi_[q] += shift;
     shift_budget_ += std::fabs(shift);
-    walk_below(q, [&](int32_t x) { pi_[x] += shift; });
   }
 };
 
