@@ -610,8 +610,11 @@ class TransportSimplex {
     if (cand_j_.empty()) return -1;
     const int32_t k = per_source_;
     const size_t count = cand_j_.size();
-    const int32_t block = std::max<int32_t>(
-        1, static_cast<int32_t>(std::max<size_t>(64, static_cast<size_t>(std::sqrt(static_cast<double>(count)))) / k));
+    // Blocks of ~sqrt(count) / 4 arcs: a quarter of the textbook sqrt(count) took fewer
+    // pivots and less time on every measured class (the chosen arc is as good; a pivot
+    // costs less pricing).
+    const double arcs = std::max(64.0, 0.25 * std::sqrt(static_cast<double>(count)));
+    const int32_t block = std::max<int32_t>(1, static_cast<int32_t>(arcs / k));
     double best = 0.0;
     int64_t best_k = -1;
     int32_t in_block = 0;
@@ -680,7 +683,8 @@ class TransportSimplex {
           return;
         }
         const double pu = pi_[i], mu = mag_[i];
-        bool violates = false;
+        int32_t violator = -1;
+        double violator_cost = 0.0;
         by_reduced.clear();
         by_cost.clear();
         for (int32_t j = 0; j < mt_; ++j) {
@@ -688,12 +692,13 @@ class TransportSimplex {
           const double r = c - pu + piv[j];
           by_reduced.offer(r, c, j);
           if (first) by_cost.offer(guide_.empty() ? c : c + guide_[j], c, j);
-          if (!violates && this->violates(r, c, mu, magv[j])) violates = true;
+          if (violator < 0 && violates(r, c, mu, magv[j])) violator = j, violator_cost = c;
         }
-        violating[t] += violates;
+        violating[t] += violator >= 0;
         const size_t base = static_cast<size_t>(i) * k;
         if (first) by_cost.write(&cand_j_[base], &cand_c_[base]);
         by_reduced.write(&cand_j_[base + ks], &cand_c_[base + ks]);
+        if (violator >= 0) keep_violator(i, base + ks, violator, violator_cost);
       }
     });
     if (cancelled) return -1;
@@ -754,20 +759,24 @@ class TransportSimplex {
         TopK& found = light ? least : by_reduced;
         found.clear();
         search_least(i, xq, found, stack, piv);
-        bool bad = false;
-        for (int q = 0; q < found.size && !bad; ++q) {
+        int32_t violator = -1;
+        double violator_cost = 0.0;
+        for (int q = 0; q < found.size && violator < 0; ++q) {
           const int32_t j = found.idx[q];
           const double c = found.cost[q];
-          bad = violates(c - pu + piv[j], c, mu, magv[j]);
+          if (violates(c - pu + piv[j], c, mu, magv[j])) violator = j, violator_cost = c;
         }
         // All kept arcs have negative reduced cost but none beyond the noise bound: arcs
         // past them could still violate, so look at every arc with a key below pu.
-        if (!bad && found.size == found.k && found.threshold() < pu) bad = any_violation_below(i, xq, pu, mu, stack, piv, magv);
+        if (violator < 0 && found.size == found.k && found.threshold() < pu)
+          violator = any_violation_below(i, xq, pu, mu, stack, piv, magv, violator_cost);
+        const bool bad = violator >= 0;
         if (light && bad) {
           by_reduced.clear();
           search_least(i, xq, by_reduced, stack, piv);
         }
         if (!light || bad) by_reduced.write(&cand_j_[base + ks], &cand_c_[base + ks]);
+        if (bad) keep_violator(i, base + ks, violator, violator_cost);
         violating[t] += bad;
       }
     });
@@ -814,9 +823,10 @@ class TransportSimplex {
     }
   }
 
-  bool any_violation_below(int32_t i, const double* xq, double pu, double mu,
-                           std::vector<std::pair<int32_t, double>>& stack, const double* piv,
-                           const double* magv) const {
+  // A target whose arc from source i violates (its cost in `cost`), or -1.
+  int32_t any_violation_below(int32_t i, const double* xq, double pu, double mu,
+                              std::vector<std::pair<int32_t, double>>& stack, const double* piv,
+                              const double* magv, double& cost) const {
     stack.clear();
     stack.emplace_back(0, -std::numeric_limits<double>::infinity());
     while (!stack.empty()) {
@@ -826,7 +836,10 @@ class TransportSimplex {
       if (ch < 0) {
         for (int32_t j = tree_->begin(node), e = tree_->end(node); j < e; ++j) {
           const double c = c_(i, j);
-          if (violates(c - pu + piv[j], c, mu, magv[j])) return true;
+          if (violates(c - pu + piv[j], c, mu, magv[j])) {
+            cost = c;
+            return j;
+          }
         }
         continue;
       }
@@ -835,7 +848,22 @@ class TransportSimplex {
         if (b < pu) stack.emplace_back(side, b);
       }
     }
-    return false;
+    return -1;
+  }
+
+  // The dynamic list of source i (at `at`) holds its least reduced costs; when ties or
+  // the per-arc noise bounds leave every one of them within noise while another arc
+  // violates (many equal costs on lattices), that arc takes the last place, so the round
+  // can pivot on it (without it the pass would find the same violation for ever).
+  void keep_violator(int32_t i, size_t at, int32_t j, double c) {
+    const int kd = dynamic_candidates();
+    const double pu = pi_[i], mu = mag_[i];
+    for (int q = 0; q < kd; ++q) {
+      const int32_t jj = cand_j_[at + q];
+      if (violates(cand_c_[at + q] - pu + pi_[ns_ + jj], cand_c_[at + q], mu, mag_[ns_ + jj])) return;
+    }
+    cand_j_[at + kd - 1] = j;
+    cand_c_[at + kd - 1] = c;
   }
 
   void pivot(int32_t i, int32_t j, double cij) {
