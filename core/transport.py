@@ -138,8 +138,10 @@ def memory_estimate(n, m, dim):
     return int((n * per_source + m * per_target + plan) * 8 / 7)
 
 
-# Problems at least this large (both sides) first solve a clustered copy of themselves.
-MULTISCALE_MIN = 2000
+# Problems at least this large (both sides) first solve a clustered copy of themselves
+# (measured on the DOTmark-style classes: 500 beat 2000 on every class, Shapes at 128^2 0.95 ->
+# 0.58 s, whose ~1,500 non-zero bins were solved cold; 250 gained nothing more).
+MULTISCALE_MIN = 500
 # Points per k-d cell of the clustered copy: cells of 1-2 points make the refined coarse
 # optimum close to the fine one (fewer pivots), at more levels of recursion. Assignments
 # (equal masses) gain less from the start and pay for the levels: cells of 2-4 points
