@@ -152,7 +152,7 @@ def main():
     ap.add_argument("--pot-max-for", nargs="*", default=["uniform 2D=16000"],
                     help="per-problem caps for POT ot.emd (kind=n)")
     ap.add_argument("--lazy-max", type=int, default=8000, help="largest n for POT emd2_lazy")
-    ap.add_argument("--ours-max", nargs="*", default=["random masses=32000", "sphere=32000", "ring->blobs=32000",
+    ap.add_argument("--ours-max", nargs="*", default=["random masses=100000", "sphere=32000", "ring->blobs=64000",
                                                       "n!=m=32000"],
                     help="per-problem size caps for our solver (kind=n)")
     ap.add_argument("--repeats", type=int, default=2, help="runs of ours per size up to 16k (1 above)")
