@@ -17,6 +17,9 @@
 //  * The initial basis is a star on an artificial root (source->root cost 0,
 //    root->target cost M > max cost), so it starts strongly feasible; the leaving-arc
 //    rule keeps it strongly feasible, which rules out cycling on degenerate pivots.
+//  * The tree is kept as its Euler tour cut into blocks with one potential offset each (the
+//    idea of Euler-tour trees; Tarjan 1997 applied them to the network simplex), so a pivot
+//    shifts and re-hangs a subtree in about sqrt(n) steps instead of walking it.
 #pragma once
 
 #include <algorithm>
