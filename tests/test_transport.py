@@ -200,3 +200,30 @@ def test_refuses_problems_larger_than_available_memory(monkeypatch, rng):
     assert not isinstance(info.value, ValueError)  # a resource problem, not bad input
     monkeypatch.setattr(tr, "available_memory", lambda: need)
     assert tr.solve(np.ones(3000), np.ones(3000), x, x).cost == pytest.approx(0.0, abs=1e-12)
+
+
+def monotone_coupling_cost(x, a, y, b):
+    """The optimal |x - y|^2 cost on a line: the quantile (sorted north-west corner) coupling."""
+    ox, oy = np.argsort(x), np.argsort(y)
+    ca, cb = np.cumsum(a[ox]), np.cumsum(b[oy])
+    cb *= ca[-1] / cb[-1]
+    ends = np.union1d(ca, cb)
+    starts = np.r_[0.0, ends[:-1]]
+    mid = 0.5 * (starts + ends)
+    i = np.minimum(np.searchsorted(ca, mid), x.size - 1)
+    j = np.minimum(np.searchsorted(cb, mid), y.size - 1)
+    return float(np.sum((ends - starts) * (x[ox][i] - y[oy][j]) ** 2))
+
+
+def test_path_like_optimal_tree_on_a_line(rng):
+    """Unequal masses on a line: the optimal plan is a staircase, so the basis is one long path
+    and pivots re-root deep subtrees (the Euler tour's hardest case); the cost equals the
+    closed-form monotone coupling and the duals certify it over all pairs."""
+    n, m = 3000, 3700
+    x, y = rng.random(n), rng.random(m) * 1.3 - 0.1
+    a, b = rng.random(n) + 0.05, rng.random(m) + 0.05
+    a, b = a / a.sum(), b / b.sum()
+    res = tr.solve(a, b, x[:, None], y[:, None])
+    assert res.warm_started
+    assert res.cost == pytest.approx(monotone_coupling_cost(x, a, y, b), rel=1e-10)
+    check_certificate(res, (x[:, None] - y[None, :]) ** 2, a, b)
