@@ -8,7 +8,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from displacement_interpolation.core import transport as tr
-from conftest import check_certificate
+from conftest import check_certificate, random_masses
 
 
 def unit_vectors(rng, n, d=3):
@@ -219,10 +219,8 @@ def test_path_like_optimal_tree_on_a_line(rng):
     """Unequal masses on a line: the optimal plan is a staircase, so the basis is one long path
     and pivots re-root deep subtrees (the Euler tour's hardest case); the cost equals the
     closed-form monotone coupling and the duals certify it over all pairs."""
-    n, m = 3000, 3700
-    x, y = rng.random(n), rng.random(m) * 1.3 - 0.1
-    a, b = rng.random(n) + 0.05, rng.random(m) + 0.05
-    a, b = a / a.sum(), b / b.sum()
+    x, y, a, b = random_masses(rng, 3000, 3700, 0.05)
+    x, y = x[:, 0], y[:, 0] * 1.3 - 0.1
     res = tr.solve(a, b, x[:, None], y[:, None])
     assert res.warm_started
     assert res.cost == pytest.approx(monotone_coupling_cost(x, a, y, b), rel=1e-10)

@@ -172,7 +172,8 @@ class TransportSimplex {
     big_m_ = 2.0 * cost_scale_;
     tol_ = opt.tolerance;
     init_tree(supply, demand);
-    if (!warm.empty() && !warm_start(warm, supply, demand)) init_tree(supply, demand);
+    // A warm start that fails leaves the star untouched; one that succeeds builds its tour.
+    if (warm.empty() || !warm_start(warm, supply, demand)) recompute_potentials();
   }
 
   bool warm_started() const { return warm_started_; }
@@ -263,6 +264,7 @@ class TransportSimplex {
   std::vector<int32_t> cand_j_;
   std::vector<double> cand_c_;
   int32_t per_source_ = 0;
+  int32_t price_block_ = 1;  // sources per block of the shortlist's block search
   int32_t cand_pos_ = 0;  // the source where the next block search starts
 
   bool out_of_time() const {
@@ -466,7 +468,6 @@ class TransportSimplex {
       if (v < ns_) flow_[v] = supply[v];
       else flow_[v] = demand[v - ns_];
     }
-    recompute_potentials();
   }
 
   // A strongly feasible spanning tree from a feasible plan's support: each component hangs
@@ -611,13 +612,7 @@ class TransportSimplex {
   // eligible arc, or -1 when no shortlist arc is eligible.
   int64_t price_shortlist() {
     if (cand_j_.empty()) return -1;
-    const int32_t k = per_source_;
-    const size_t count = cand_j_.size();
-    // Blocks of ~sqrt(count) / 4 arcs: a quarter of the textbook sqrt(count) took fewer
-    // pivots and less time on every measured class (the chosen arc is as good; a pivot
-    // costs less pricing).
-    const double arcs = std::max(64.0, 0.25 * std::sqrt(static_cast<double>(count)));
-    const int32_t block = std::max<int32_t>(1, static_cast<int32_t>(arcs / k));
+    const int32_t k = per_source_, block = price_block_;
     double best = 0.0;
     int64_t best_k = -1;
     int32_t in_block = 0;
@@ -653,6 +648,11 @@ class TransportSimplex {
     if (!cand_j_.empty()) return false;
     per_source_ = static_candidates() + dynamic_candidates();
     const size_t total = static_cast<size_t>(ns_) * per_source_;
+    // Blocks of ~sqrt(total) / 4 arcs: a quarter of the textbook sqrt(total) took fewer
+    // pivots and less time on every measured class (the chosen arc is as good; a pivot
+    // costs less pricing).
+    const double arcs = std::max(64.0, 0.25 * std::sqrt(static_cast<double>(total)));
+    price_block_ = std::max<int32_t>(1, static_cast<int32_t>(arcs / per_source_));
     cand_j_.assign(total, 0);
     cand_c_.assign(total, 0.0);
     return true;
