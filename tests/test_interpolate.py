@@ -222,6 +222,30 @@ def test_fast_evaluation_equals_the_direct_sum(manifold, rng):
         assert np.abs(di.evaluate(t, q) - fitted).max() <= 1e-12 * np.abs(fitted).max()
 
 
+@pytest.mark.parametrize("dim", [1, 2, 3, 5])
+@pytest.mark.parametrize("offset", [0.0, 1e6])
+def test_native_gaussian_sum_equals_the_direct_sum(dim, offset, rng):
+    """The native sum walks cell rows trimmed to each ball and uses its own exp: on scattered
+    and lattice points, widths spread over 30x, points exactly at the cutoff distance (kept,
+    as the direct formula keeps them) and coordinates far from the origin, it must equal
+    the O(N K) sum to 1e-13."""
+    from displacement_interpolation.core import _native
+    side = {1: 400, 2: 24, 3: 8, 5: 3}[dim]
+    lattice = np.stack(np.meshgrid(*[np.arange(side, dtype=float)] * dim), -1).reshape(-1, dim)
+    q = np.vstack([lattice, rng.random((300, dim)) * side]) + offset
+    centers = np.vstack([lattice[rng.choice(len(lattice), 40)], rng.random((60, dim)) * side]) + offset
+    sigma = np.where(rng.random(100) < 0.5, 1.0, np.exp(rng.uniform(np.log(0.1), np.log(3.0), 100)))
+    weight = rng.normal(size=100)
+    cutoff = 2.0  # integer centres, sigma 1: lattice points at distance exactly 2
+    d = np.linalg.norm(q[:, None, :] - centers[None], axis=-1)
+    direct = np.where(d <= cutoff * sigma, np.exp(-0.5 * (d / sigma) ** 2), 0.0) @ weight
+    out, failure = _native.gaussian_sum(centers, sigma, weight, q, cutoff, "euclidean")
+    assert failure is None
+    assert np.abs(out - direct).max() <= 1e-13 * np.abs(weight).sum()
+    on_edge = np.isclose(d, cutoff * sigma, rtol=0, atol=0).any()
+    assert on_edge or offset  # the lattice really puts points on the boundary (exact at offset 0)
+
+
 def test_colour_channels_share_one_plan_and_keep_their_colours(rng):
     """Multi-channel values: one plan (on the weighted channels) moves every channel, so a
     red bump and a blue bump keep their colours on the way, each channel's integral is

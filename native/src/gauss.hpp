@@ -4,14 +4,19 @@
 // work is O((N + K) * support) rather than O(N * K). Distances: Euclidean in R^dim, or the
 // great-circle distance between unit vectors (the grid is then over their 3-D embedding
 // and the ball's chord radius 2 sin(r / 2) bounds the search).
+//
+// Speed: the points are stored in cell order, one array per coordinate, so that the cells a
+// ball overlaps along the first axis are one contiguous run; a kernel walks one run per row
+// of cells, trimmed to the ball, and the run's loop is branch-free and vectorises, with an
+// exp of its own (exp_nonpositive) because the library's exp does not vectorise.
 #pragma once
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <stdexcept>
 #include <thread>
-#include <unordered_map>
 #include <vector>
 
 namespace di {
@@ -28,19 +33,65 @@ struct GaussRequest {
   int threads;
 };
 
+inline uint64_t bits_of(double x) { uint64_t b; std::memcpy(&b, &x, sizeof b); return b; }
+inline double from_bits(uint64_t b) { double x; std::memcpy(&x, &b, sizeof x); return x; }
+
+// a where u >= +0 (its sign bit clear), else b: bit masks, not a compare and a branch, so
+// that the loops using it vectorise (a compare of doubles keeps GCC from vectorising them).
+inline double select_nonnegative(double u, double a, double b) {
+  const uint64_t keep = (bits_of(u) >> 63) - 1;
+  return from_bits((bits_of(a) & keep) | (bits_of(b) & ~keep));
+}
+
+// exp(x) for x <= 0 to ~2 ulp, branch-free: x = n ln2 + r with |r| <= ln2 / 2 (ln2 split in
+// a 32-bit head and a tail, so n * head is exact), the Taylor series of exp(r) to r^12
+// (remainder < 2e-16 relative), times 2^n built in the exponent bits. Below -700 the value
+// (< 1e-304) is clamped there, which no sum of weights can see.
+inline double exp_nonpositive(double x) {
+  const double shift = 6755399441055744.0;  // 1.5 * 2^52: adding it rounds to an integer
+  x = select_nonnegative(x + 700.0, x, -700.0);
+  const double kd = x * 1.4426950408889634 + shift;
+  const double n = kd - shift;
+  const double r = (x - n * 6.93147180369123816490e-01) - n * 1.90821492927058770002e-10;
+  double p = 1.0 / 479001600.0;  // 1 / 12!
+  p = p * r + 1.0 / 39916800.0;
+  p = p * r + 1.0 / 3628800.0;
+  p = p * r + 1.0 / 362880.0;
+  p = p * r + 1.0 / 40320.0;
+  p = p * r + 1.0 / 5040.0;
+  p = p * r + 1.0 / 720.0;
+  p = p * r + 1.0 / 120.0;
+  p = p * r + 1.0 / 24.0;
+  p = p * r + 1.0 / 6.0;
+  p = p * r + 0.5;
+  p = p * r + 1.0;
+  p = p * r + 1.0;
+  // The low bits of kd hold n; 2^n is n + 1023 in the exponent field.
+  return p * from_bits((bits_of(kd) - 0x4338000000000000ull + 1023) << 52);
+}
+
 class QueryGrid {
  public:
-  QueryGrid(const double* pts, int64_t n, int dim, double cell) : dim_(dim), cell_(cell) {
+  // cell: the wanted cell width; it is widened until the grid has at most max_cells cells.
+  QueryGrid(const double* pts, int64_t n, int dim, double cell, int64_t max_cells) : dim_(dim) {
     lo_.assign(dim, INFINITY);
     std::vector<double> hi(dim, -INFINITY);
     for (int64_t q = 0; q < n; ++q)
       for (int d = 0; d < dim; ++d) lo_[d] = std::min(lo_[d], pts[q * dim + d]), hi[d] = std::max(hi[d], pts[q * dim + d]);
     size_.resize(dim);
+    for (;; cell *= 1.5) {
+      double total = 1;
+      for (int d = 0; d < dim; ++d) total *= std::floor((hi[d] - lo_[d]) / cell) + 1;
+      if (total <= static_cast<double>(max_cells)) break;
+    }
+    cell_ = cell;
+    // Slack for rounding in the cell bounds, so that a row's trim never drops a point.
+    margin_ = 1e-9 * cell_;
+    for (int d = 0; d < dim; ++d) margin_ += 1e-15 * (std::fabs(lo_[d]) + std::fabs(hi[d]));
     int64_t total = 1;
     for (int d = 0; d < dim; ++d) {
-      size_[d] = std::max<int64_t>(1, static_cast<int64_t>((hi[d] - lo_[d]) / cell_) + 1);
+      size_[d] = static_cast<int64_t>((hi[d] - lo_[d]) / cell_) + 1;
       total *= size_[d];
-      if (total > (int64_t(1) << 26)) throw std::invalid_argument("query grid too fine");
     }
     start_.assign(total + 1, 0);
     std::vector<int64_t> cell_of(n);
@@ -49,94 +100,155 @@ class QueryGrid {
     order_.resize(n);
     std::vector<int64_t> fill(start_.begin(), start_.end() - 1);
     for (int64_t q = 0; q < n; ++q) order_[fill[cell_of[q]]++] = q;
+    coord_.assign(dim, std::vector<double>(n));
+    for (int64_t k = 0; k < n; ++k)
+      for (int d = 0; d < dim; ++d) coord_[d][k] = pts[order_[k] * dim + d];
   }
 
-  // Visit every query point in the cells that overlap the box [x - r, x + r].
-  template <class Visit>
-  void around(const double* x, double r, Visit visit) const {
+  const double* coord(int d) const { return coord_[d].data(); }
+  int64_t original(int64_t k) const { return order_[k]; }
+
+  // Call run(begin, end) for runs of points (in cell order) that cover every point within
+  // distance r of x: one run per row of cells, trimmed along the first axis to the ball.
+  template <class Run>
+  void ball(const double* x, double r, Run run) const {
     int64_t a[8], b[8], c[8];
-    for (int d = 0; d < dim_; ++d) {
-      a[d] = std::max<int64_t>(0, static_cast<int64_t>(std::floor((x[d] - r - lo_[d]) / cell_)));
-      b[d] = std::min<int64_t>(size_[d] - 1, static_cast<int64_t>(std::floor((x[d] + r - lo_[d]) / cell_)));
+    for (int d = 1; d < dim_; ++d) {
+      a[d] = std::max<int64_t>(0, cell_index(x[d] - r, d));
+      b[d] = std::min<int64_t>(size_[d] - 1, cell_index(x[d] + r, d));
       if (a[d] > b[d]) return;
       c[d] = a[d];
     }
     for (;;) {
-      int64_t flat = 0;
-      for (int d = dim_ - 1; d >= 0; --d) flat = flat * size_[d] + c[d];
-      for (int64_t k = start_[flat]; k < start_[flat + 1]; ++k) visit(order_[k]);
-      int d = 0;
+      // The squared distance from x to this row's cells in the axes other than the first.
+      double gap = 0.0;
+      int64_t row = 0;
+      for (int d = dim_ - 1; d >= 1; --d) {
+        const double below = lo_[d] + c[d] * cell_ - margin_ - x[d], above = x[d] - (lo_[d] + (c[d] + 1) * cell_ + margin_);
+        const double g = std::max(0.0, std::max(below, above));
+        gap += g * g;
+        row = row * size_[d] + c[d];
+      }
+      if (gap <= r * r) {
+        const double half = std::sqrt(r * r - gap) * (1 + 1e-12) + margin_;
+        const int64_t from = std::max<int64_t>(0, cell_index(x[0] - half, 0));
+        const int64_t to = std::min<int64_t>(size_[0] - 1, cell_index(x[0] + half, 0));
+        if (from <= to) {
+          const int64_t begin = start_[row * size_[0] + from], end = start_[row * size_[0] + to + 1];
+          if (begin < end) run(begin, end);
+        }
+      }
+      int d = 1;
       while (d < dim_ && ++c[d] > b[d]) c[d] = a[d], ++d;
-      if (d == dim_) return;
+      if (d >= dim_) return;
     }
   }
 
  private:
+  // The same rounding for points and for search bounds, so a bound never misses a point.
+  int64_t cell_index(double v, int d) const {
+    const double f = std::floor((v - lo_[d]) / cell_);
+    return f < -1.0 ? -1 : f > static_cast<double>(size_[d]) ? size_[d] : static_cast<int64_t>(f);
+  }
   int64_t index_of(const double* p) const {
     int64_t flat = 0;
-    for (int d = dim_ - 1; d >= 0; --d) {
-      const int64_t i = std::min<int64_t>(size_[d] - 1, std::max<int64_t>(0, static_cast<int64_t>((p[d] - lo_[d]) / cell_)));
-      flat = flat * size_[d] + i;
-    }
+    for (int d = dim_ - 1; d >= 0; --d)
+      flat = flat * size_[d] + std::min<int64_t>(size_[d] - 1, std::max<int64_t>(0, cell_index(p[d], d)));
     return flat;
   }
   int dim_;
-  double cell_;
+  double cell_ = 1, margin_ = 0;
   std::vector<double> lo_;
   std::vector<int64_t> size_, start_, order_;
+  std::vector<std::vector<double>> coord_;  // per axis, in cell order
 };
 
-inline void gaussian_sum(const GaussRequest& rq, double* out) {
-  const int dim = rq.dim;
-  if (dim < 1 || dim > 8) throw std::invalid_argument("dimension must be 1 to 8");
-  std::fill(out, out + rq.points, 0.0);
-  if (rq.kernels == 0 || rq.points == 0) return;
-  // Cells about the median search radius: a kernel then visits a few cells.
-  std::vector<double> radius(rq.kernels);
-  for (int64_t i = 0; i < rq.kernels; ++i) {
-    const double r = rq.cutoff * rq.sigma[i];
-    radius[i] = rq.sphere ? 2.0 * std::sin(0.5 * std::min(r, M_PI)) * (1 + 1e-12) + 1e-15 : r;
+// acc[k] += w exp(inv |c - p_k|^2) for the points k in [begin, end) with |c - p_k|^2 <= limit2.
+template <int Dim>
+void accumulate_run(const double* const* coord, int64_t begin, int64_t end, const double* c, double w, double inv,
+                    double limit2, double* __restrict acc) {
+  double centre[Dim];
+  for (int d = 0; d < Dim; ++d) centre[d] = c[d];
+  for (int64_t k = begin; k < end; ++k) {
+    double dd = 0.0;
+    for (int d = 0; d < Dim; ++d) {
+      const double m = centre[d] - coord[d][k];
+      dd += m * m;
+    }
+    acc[k] += select_nonnegative(limit2 - dd, w * exp_nonpositive(dd * inv), 0.0);  // dd <= limit2
   }
-  std::vector<double> sorted(radius);
-  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-  const QueryGrid grid(rq.query, rq.points, dim, std::max(sorted[sorted.size() / 2], 1e-300));
-  const int threads = std::max(1, rq.threads > 0 ? rq.threads : static_cast<int>(std::thread::hardware_concurrency()));
-  std::vector<std::vector<double>> partial(threads - 1, std::vector<double>(rq.points, 0.0));
-  auto run = [&](int t) {
-    double* acc = t == 0 ? out : partial[t - 1].data();
-    for (int64_t i = t; i < rq.kernels; i += threads) {
-      const double* c = rq.centers + i * dim;
-      const double s = rq.sigma[i], w = rq.weight[i], limit = rq.cutoff * s, inv = -0.5 / (s * s);
-      if (w == 0.0) continue;
-      grid.around(c, radius[i], [&](int64_t q) {
-        const double* p = rq.query + q * dim;
-        double dd = 0.0;
-        if (rq.sphere) {
+}
+
+template <int Dim, bool Sphere>
+void add_kernels(const GaussRequest& rq, const QueryGrid& grid, const std::vector<double>& radius, int first,
+                 int stride, double* acc) {
+  const double* coord[Dim];
+  for (int d = 0; d < Dim; ++d) coord[d] = grid.coord(d);
+  for (int64_t i = first; i < rq.kernels; i += stride) {
+    const double* c = rq.centers + i * Dim;
+    const double s = rq.sigma[i], w = rq.weight[i], limit = rq.cutoff * s, inv = -0.5 / (s * s);
+    if (w == 0.0) continue;
+    grid.ball(c, radius[i], [&](int64_t begin, int64_t end) {
+      if (Sphere) {
+        for (int64_t k = begin; k < end; ++k) {
           double diff = 0.0, sum = 0.0;
-          for (int d = 0; d < dim; ++d) {
-            const double m = c[d] - p[d], a = c[d] + p[d];
+          for (int d = 0; d < Dim; ++d) {
+            const double m = c[d] - coord[d][k], a = c[d] + coord[d][k];
             diff += m * m, sum += a * a;
           }
           const double angle = 2.0 * std::atan2(std::sqrt(diff), std::sqrt(sum));
-          if (angle > limit) return;
-          dd = angle * angle;
-        } else {
-          for (int d = 0; d < dim; ++d) {
-            const double m = c[d] - p[d];
-            dd += m * m;
-          }
-          if (dd > limit * limit) return;
+          if (angle <= limit) acc[k] += w * exp_nonpositive(angle * angle * inv);
         }
-        acc[q] += w * std::exp(dd * inv);
-      });
-    }
-  };
+      } else {
+        accumulate_run<Dim>(coord, begin, end, c, w, inv, limit * limit, acc);
+      }
+    });
+  }
+}
+
+template <int Dim, bool Sphere>
+void gaussian_sum_in(const GaussRequest& rq, double* out) {
+  // Search radii; cells a fraction of the median radius, so a ball's runs waste little
+  // beyond its edge (in 2-D about the ball plus one cell); in more dimensions the rows
+  // multiply, so cells stay wider.
+  std::vector<double> radius(rq.kernels);
+  for (int64_t i = 0; i < rq.kernels; ++i) {
+    const double r = rq.cutoff * rq.sigma[i];
+    radius[i] = Sphere ? 2.0 * std::sin(0.5 * std::min(r, M_PI)) * (1 + 1e-12) + 1e-15 : r;
+  }
+  std::vector<double> sorted(radius);
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  const double fraction = Dim <= 2 ? 0.25 : Dim == 3 ? 0.5 : 1.0;
+  const int64_t max_cells = std::max<int64_t>(1024, 4 * rq.points);
+  const QueryGrid grid(rq.query, rq.points, Dim, std::max(fraction * sorted[sorted.size() / 2], 1e-300), max_cells);
+  const int threads = std::max(1, rq.threads > 0 ? rq.threads : static_cast<int>(std::thread::hardware_concurrency()));
+  std::vector<std::vector<double>> acc(threads, std::vector<double>(rq.points, 0.0));
   std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(run, t);
-  run(0);
+  for (int t = 1; t < threads; ++t)
+    pool.emplace_back([&, t] { add_kernels<Dim, Sphere>(rq, grid, radius, t, threads, acc[t].data()); });
+  add_kernels<Dim, Sphere>(rq, grid, radius, 0, threads, acc[0].data());
   for (auto& th : pool) th.join();
-  for (const auto& p : partial)
-    for (int64_t q = 0; q < rq.points; ++q) out[q] += p[q];
+  for (int t = 1; t < threads; ++t)
+    for (int64_t k = 0; k < rq.points; ++k) acc[0][k] += acc[t][k];
+  for (int64_t k = 0; k < rq.points; ++k) out[grid.original(k)] = acc[0][k];
+}
+
+inline void gaussian_sum(const GaussRequest& rq, double* out) {
+  if (rq.dim < 1 || rq.dim > 8) throw std::invalid_argument("dimension must be 1 to 8");
+  if (rq.sphere && rq.dim != 3) throw std::invalid_argument("sphere points must be 3-D unit vectors");
+  std::fill(out, out + rq.points, 0.0);
+  if (rq.kernels == 0 || rq.points == 0) return;
+  switch (rq.sphere ? 0 : rq.dim) {
+    case 0: return gaussian_sum_in<3, true>(rq, out);
+    case 1: return gaussian_sum_in<1, false>(rq, out);
+    case 2: return gaussian_sum_in<2, false>(rq, out);
+    case 3: return gaussian_sum_in<3, false>(rq, out);
+    case 4: return gaussian_sum_in<4, false>(rq, out);
+    case 5: return gaussian_sum_in<5, false>(rq, out);
+    case 6: return gaussian_sum_in<6, false>(rq, out);
+    case 7: return gaussian_sum_in<7, false>(rq, out);
+    default: return gaussian_sum_in<8, false>(rq, out);
+  }
 }
 
 }  // namespace di
