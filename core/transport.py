@@ -183,9 +183,15 @@ def _principal_axes(cell, pts, weight, cells):
     for k in range(d):
         for l in range(k, d):
             cov[:, k, l] = cov[:, l, k] = np.bincount(cell, weights=weight * dev[:, k] * dev[:, l], minlength=cells)
-    vals, vecs = np.linalg.eigh(cov)
-    axis = vecs[:, :, -1]
-    flat = vals[:, -1] <= 1e-300
+    if d == 2:  # closed form: no LAPACK call, whose BLAS threads would then spin beside the solver
+        p, q, r = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+        angle = 0.5 * np.arctan2(2.0 * q, p - r)
+        axis = np.stack([np.cos(angle), np.sin(angle)], 1)
+        flat = 0.5 * (p + r) + np.hypot(0.5 * (p - r), q) <= 1e-300
+    else:
+        vals, vecs = np.linalg.eigh(cov)
+        axis = vecs[:, :, -1]
+        flat = vals[:, -1] <= 1e-300
     axis[flat] = np.eye(d)[0]
     return axis
 
@@ -377,9 +383,11 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
     # other. Duals are mapped back exactly to the original cost below.
     align = None
     if metric == "euclidean" and p == 2 and sa > 0 and sb > 0:
-        mx, my = (a @ x) / sa, (b @ y) / sb
-        vx = float(a @ ((x - mx) ** 2).sum(1)) / sa
-        vy = float(b @ ((y - my) ** 2).sum(1)) / sb
+        # Sums by ufuncs, not BLAS products: OpenBLAS's threads spin for a while after a
+        # product and take a core from the solver's second thread.
+        mx, my = (a[:, None] * x).sum(0) / sa, (b[:, None] * y).sum(0) / sb
+        vx = float((a * ((x - mx) ** 2).sum(1)).sum()) / sa
+        vy = float((b * ((y - my) ** 2).sum(1)).sum()) / sb
         s = np.sqrt(vx / vy) if vx > 0 and vy > 0 else 1.0
         align = (mx, my, s)
         y_solve = np.ascontiguousarray(s * (y - my) + mx)
@@ -435,7 +443,7 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
         mx, my, s = align
         # |x-y|^2 = |x-y'|^2 / s + alpha_i + beta_j for y' = s (y - my) + mx.
         xx, yy, ya = (x ** 2).sum(1), (y ** 2).sum(1), (y_solve ** 2).sum(1)
-        alpha = xx * (1.0 - 1.0 / s) - 2.0 * (x @ my) + 2.0 * (x @ mx) / s
+        alpha = xx * (1.0 - 1.0 / s) - 2.0 * (x * my).sum(1) + 2.0 * (x * mx).sum(1) / s
         beta = yy - ya / s
         u, v = u / s + alpha, v / s + beta
         d = x[out["source"]] - y[out["target"]]

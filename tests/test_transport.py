@@ -225,3 +225,22 @@ def test_path_like_optimal_tree_on_a_line(rng):
     assert res.warm_started
     assert res.cost == pytest.approx(monotone_coupling_cost(x, a, y, b), rel=1e-10)
     check_certificate(res, (x[:, None] - y[None, :]) ** 2, a, b)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("offset", [0.0, 1e4])
+def test_pricing_with_planes_under_the_potentials_stays_exact(dim, offset, rng):
+    """Pricing bounds a k-d node through a plane under its target potentials (squared
+    Euclidean only); the terms of that bound cancel, so it must stay a bound for points far
+    from the origin as well: random masses in 2-D and 3-D, at the origin and shifted by 1e4,
+    match POT and are certified over all pairs."""
+    import ot
+    n, m = 1600, 1900
+    x, y = rng.random((n, dim)) + offset, rng.random((m, dim)) * 1.2 - 0.1 + offset
+    a, b = rng.random(n) + 0.05, rng.random(m) + 0.05
+    a, b = a / a.sum(), b / b.sum()
+    res = tr.solve(a, b, x, y)
+    assert res.warm_started
+    C = ((x[:, None, :] - y[None, :, :]) ** 2).sum(-1)
+    assert res.cost == pytest.approx(ot.emd2(a, b, C, numItermax=10**7), rel=1e-9)
+    check_certificate(res, C, a, b)

@@ -105,6 +105,25 @@ struct EuclideanCost {
     const double s = box_gap2(x, lo, hi, D > 0 ? D : dim);
     return p == 2.0 ? s : shaved(power_p(std::sqrt(s), p));
   }
+  // With heights h >= alpha + beta . (y - o) over the box, o its centre (KdTree::plane):
+  // |x - y|^2 + h >= |y - x'|^2 + alpha + beta . (x - o) - |beta|^2 / 4 with x' = x - beta / 2,
+  // so the box distance from the shifted point bounds cost plus height. The terms cancel,
+  // so the bound is lowered by far more than their rounding: 1e-10 of their magnitudes,
+  // and for the rounding of x' (an ulp of |x| + |beta|) times the distance.
+  bool uses_planes() const { return p == 2.0 && (D > 0 || dim <= 16); }
+  double plane_bound(const double* x, const double* lo, const double* hi, const double* plane) const {
+    const int d_count = D > 0 ? D : dim;
+    double shifted[D > 0 ? D : 16], tilt = 0.0, tilt_size = 0.0, bb = 0.0, coords = 0.0;
+    const double* beta = plane + 1;
+    for (int d = 0; d < d_count; ++d) {
+      shifted[d] = x[d] - 0.5 * beta[d];
+      const double t = beta[d] * (x[d] - 0.5 * (lo[d] + hi[d]));
+      tilt += t, tilt_size += std::fabs(t), bb += beta[d] * beta[d], coords += std::fabs(x[d]) + std::fabs(beta[d]);
+    }
+    const double gap = box_gap2(shifted, lo, hi, d_count), alpha = plane[0], size = plane[d_count + 1];
+    const double slack = 1e-10 * (gap + std::fabs(alpha) + tilt_size + 0.25 * bb + size) + 1e-13 * (std::sqrt(gap) + coords) * coords;
+    return gap + alpha + tilt - 0.25 * bb - slack;
+  }
 };
 
 // Geodesic (great-circle) distance^p between unit vectors of R^dim (S^{dim-1}).
@@ -130,6 +149,8 @@ struct SphereCost {
     return power_p(angle, p);
   }
   double upper_bound() const { return power_p(M_PI, p) * (1.0 + 1e-12); }
+  bool uses_planes() const { return false; }
+  double plane_bound(const double*, const double*, const double*, const double*) const { return -INFINITY; }
   // The chord |a - b| >= the box distance, and the angle 2 asin(chord / 2) grows with it.
   int embed_dim() const { return dim; }
   const double* source_points() const { return xs.data(); }
@@ -180,6 +201,8 @@ struct TorusCost {
     for (double L : periods) s += 0.25 * L * L;
     return power_p(std::sqrt(s), p) * (1.0 + 1e-12);
   }
+  bool uses_planes() const { return false; }
+  double plane_bound(const double*, const double*, const double*, const double*) const { return -INFINITY; }
   // Per coordinate, the way round the circle from x to the arc [lo, hi] (all in [0, L)).
   int embed_dim() const { return dim; }
   const double* source_points() const { return xw.data(); }

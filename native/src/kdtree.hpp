@@ -6,9 +6,17 @@
 //
 // The tree stores no per-arc state: O(m) nodes, boxes and per-node least heights, which
 // are recomputed in O(m) whenever the potentials are refreshed.
+//
+// Optionally (set_heights with the points) each node also keeps a plane under its heights,
+// h_j >= alpha + beta . (y_j - o) for its points, o the centre of its box: the least-squares
+// plane of its (y_j, h_j),
+// lowered until it lies below all of them. Potentials near optimum are smooth, so the plane
+// follows the heights closely where the least height alone is far below most of them; a
+// cost that can use it (squared Euclidean: Cost::plane_bound) bounds a node much tighter.
 #pragma once
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <numeric>
@@ -67,10 +75,13 @@ class KdTree {
   const double* lo(int32_t node) const { return &lo_[static_cast<size_t>(node) * dim_]; }
   const double* hi(int32_t node) const { return &hi_[static_cast<size_t>(node) * dim_]; }
   double least(int32_t node) const { return least_[node]; }
+  bool has_planes() const { return !plane_.empty(); }
+  // alpha, beta[dim], and the magnitude of the terms alpha was computed from (for slack).
+  const double* plane(int32_t node) const { return &plane_[static_cast<size_t>(node) * (dim_ + 2)]; }
 
   // Least height per node; `height` is indexed by tree position. Children come after their
   // parent in node order, so one reverse sweep suffices.
-  void set_heights(const double* height) {
+  void set_heights(const double* height, const double* points = nullptr) {
     for (int32_t node = nodes() - 1; node >= 0; --node) {
       const int32_t c = child_[node];
       if (c >= 0) {
@@ -81,12 +92,103 @@ class KdTree {
         least_[node] = best;
       }
     }
+    if (points) fit_planes(height, points);
+    else plane_.clear();
   }
 
  private:
+  // Per node the moments of its (y, h) from its children's (leaves from their points),
+  // then the least-squares slope and the offset that puts the plane under every point.
+  void fit_planes(const double* height, const double* points) {
+    const int d = dim_, w = 2 + d + d * d + d;  // count, sum h, sum y, sum y y^T, sum y h
+    std::vector<double> mom(static_cast<size_t>(nodes()) * w, 0.0);
+    for (int32_t node = nodes() - 1; node >= 0; --node) {
+      double* m = &mom[static_cast<size_t>(node) * w];
+      const int32_t c = child_[node];
+      if (c >= 0) {
+        for (int k = 0; k < w; ++k) m[k] = mom[static_cast<size_t>(c) * w + k] + mom[static_cast<size_t>(c + 1) * w + k];
+        continue;
+      }
+      for (int32_t j = begin_[node]; j < end_[node]; ++j) {
+        const double* y = points + static_cast<size_t>(j) * d;
+        m[0] += 1, m[1] += height[j];
+        for (int a = 0; a < d; ++a) {
+          m[2 + a] += y[a];
+          for (int b = 0; b < d; ++b) m[2 + d + a * d + b] += y[a] * y[b];
+          m[2 + d + d * d + a] += y[a] * height[j];
+        }
+      }
+    }
+    plane_.assign(static_cast<size_t>(nodes()) * (d + 2), 0.0);
+    std::vector<double> sys(static_cast<size_t>(d) * (d + 1));
+    for (int32_t node = 0; node < nodes(); ++node) {
+      const double* m = &mom[static_cast<size_t>(node) * w];
+      double* out = &plane_[static_cast<size_t>(node) * (d + 2)];
+      double* beta = out + 1;
+      // Covariance of y and of (y, h): Cov beta = cov_yh, solved with partial pivoting; a
+      // direction without spread gets no slope.
+      const double n = m[0];
+      for (int a = 0; a < d; ++a) {
+        for (int b = 0; b < d; ++b) sys[a * (d + 1) + b] = m[2 + d + a * d + b] - m[2 + a] * m[2 + b] / n;
+        sys[a * (d + 1) + d] = m[2 + d + d * d + a] - m[2 + a] * m[1] / n;
+      }
+      solve_slope(sys.data(), d, beta);
+      // Relative to the box centre, so that coordinates far from the origin lose no digits.
+      const double *lo = this->lo(node), *hi = this->hi(node);
+      double alpha = std::numeric_limits<double>::infinity(), size = 0.0;
+      for (int32_t j = begin_[node]; j < end_[node]; ++j) {
+        const double* y = points + static_cast<size_t>(j) * d;
+        double tilt = 0.0, tilt_size = 0.0;
+        for (int a = 0; a < d; ++a) {
+          const double t = beta[a] * (y[a] - 0.5 * (lo[a] + hi[a]));
+          tilt += t, tilt_size += std::fabs(t);
+        }
+        alpha = std::min(alpha, height[j] - tilt);
+        size = std::max(size, std::fabs(height[j]) + tilt_size);
+      }
+      out[0] = alpha;
+      out[d + 1] = size;
+    }
+  }
+
+  static void solve_slope(double* sys, int d, double* beta) {
+    std::vector<int> row(d);
+    std::iota(row.begin(), row.end(), 0);
+    double scale = 0.0;
+    for (int a = 0; a < d; ++a) scale = std::max(scale, std::fabs(sys[a * (d + 1) + a]));
+    std::vector<bool> dead(d, false);
+    for (int col = 0; col < d; ++col) {
+      int best = col;
+      for (int r = col + 1; r < d; ++r)
+        if (std::fabs(sys[row[r] * (d + 1) + col]) > std::fabs(sys[row[best] * (d + 1) + col])) best = r;
+      std::swap(row[col], row[best]);
+      const double* piv = &sys[row[col] * (d + 1)];
+      if (!(std::fabs(piv[col]) > 1e-12 * scale)) {
+        dead[col] = true;
+        continue;
+      }
+      for (int r = col + 1; r < d; ++r) {
+        double* cur = &sys[row[r] * (d + 1)];
+        const double f = cur[col] / piv[col];
+        for (int k = col; k <= d; ++k) cur[k] -= f * piv[k];
+      }
+    }
+    for (int col = d - 1; col >= 0; --col) {
+      if (dead[col]) {
+        beta[col] = 0.0;
+        continue;
+      }
+      const double* piv = &sys[row[col] * (d + 1)];
+      double v = piv[d];
+      for (int k = col + 1; k < d; ++k) v -= piv[k] * beta[k];
+      beta[col] = v / piv[col];
+      if (!std::isfinite(beta[col])) beta[col] = 0.0;
+    }
+  }
+
   int dim_ = 0;
   std::vector<int32_t> order_, begin_, end_, child_;
-  std::vector<double> lo_, hi_, least_;
+  std::vector<double> lo_, hi_, least_, plane_;
 };
 
 }  // namespace di

@@ -726,7 +726,7 @@ class TransportSimplex {
       std::vector<double> zeros;
       if (guide_.empty()) zeros.assign(mt_, 0.0);
       const double* h = guide_.empty() ? zeros.data() : guide_.data();
-      tree_->set_heights(h);
+      tree_->set_heights(h, c_.uses_planes() ? c_.target_points() : nullptr);
       parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
         TopK by_guide(ks);
         for (int32_t i = lo; i < hi; ++i) {
@@ -741,7 +741,7 @@ class TransportSimplex {
       });
       if (cancelled) return -1;
     }
-    tree_->set_heights(piv);
+    tree_->set_heights(piv, c_.uses_planes() ? c_.target_points() : nullptr);
     std::vector<int64_t> violating(threads_, 0);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
       // When the last pass found few violating sources, most candidate lists are still
@@ -811,9 +811,7 @@ class TransportSimplex {
         }
         continue;
       }
-      double b0 = c_.box_bound(xq, tree_->lo(ch), tree_->hi(ch));
-      double b1 = c_.box_bound(xq, tree_->lo(ch + 1), tree_->hi(ch + 1));
-      b0 += tree_->least(ch), b1 += tree_->least(ch + 1);
+      const double b0 = node_bound(xq, ch), b1 = node_bound(xq, ch + 1);
       const double limit = top.threshold();
       // Push the farther child first so the nearer one is searched first.
       if (b0 <= b1) {
@@ -824,6 +822,14 @@ class TransportSimplex {
         if (b1 < limit) stack.emplace_back(ch + 1, b1);
       }
     }
+  }
+
+  // A lower bound of cost + height from xq to the targets of a tree node: the box's
+  // distance plus the node's least height, or through the plane under its heights.
+  double node_bound(const double* xq, int32_t node) const {
+    const double plain = c_.box_bound(xq, tree_->lo(node), tree_->hi(node)) + tree_->least(node);
+    if (!tree_->has_planes()) return plain;
+    return std::max(plain, c_.plane_bound(xq, tree_->lo(node), tree_->hi(node), tree_->plane(node)));
   }
 
   // A target whose arc from source i violates (its cost in `cost`), or -1.
@@ -847,7 +853,7 @@ class TransportSimplex {
         continue;
       }
       for (int32_t side = ch; side <= ch + 1; ++side) {
-        const double b = c_.box_bound(xq, tree_->lo(side), tree_->hi(side)) + tree_->least(side);
+        const double b = node_bound(xq, side);
         if (b < pu) stack.emplace_back(side, b);
       }
     }
