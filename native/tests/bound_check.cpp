@@ -1,0 +1,70 @@
+// Property check of the pricing bounds (tests/test_native_bounds.py builds and runs it): for
+// every k-d node and every query point, the node's bounds on cost + height -- the box
+// distance plus the least height, and the plane under the heights (squared Euclidean) --
+// must not exceed the least key c(x, y_j) + h_j over the node's points, computed as the
+// solver computes it. Height fields: smooth (like potentials near optimum, where the plane
+// should be the tighter bound), rough random, and smooth with a few huge values (targets on
+// the artificial root arcs).
+//
+//   bound_check            prints "field dim offset nodes*queries violations tighter" lines
+//                          and exits 1 if any bound exceeded a key.
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+#include "../src/costs.hpp"
+#include "../src/kdtree.hpp"
+
+template <int D>
+static int check(int field, double offset, std::mt19937_64& rng) {
+  const int n = 300, m = 2000;
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<double> x(n * D), y(m * D);
+  for (double& v : x) v = u(rng) * 1.2 - 0.1 + offset;
+  for (double& v : y) v = u(rng) + offset;
+  std::vector<int32_t> all_x(n), all_y(m);
+  for (int i = 0; i < n; ++i) all_x[i] = i;
+  for (int j = 0; j < m; ++j) all_y[j] = j;
+  di::KdTree tree;
+  {
+    const di::EuclideanCost<D> first(x.data(), y.data(), D, 2.0, all_x, all_y);
+    tree.build(first.target_points(), m, D);
+  }
+  const di::EuclideanCost<D> cost(x.data(), y.data(), D, 2.0, all_x, tree.order());
+  std::vector<double> h(m);
+  for (int j = 0; j < m; ++j) {
+    const double* p = cost.target_points() + static_cast<size_t>(j) * D;
+    double q = 0.0, lin = 0.0;
+    for (int d = 0; d < D; ++d) q += (p[d] - offset - 0.3) * (p[d] - offset - 0.3), lin += (d + 1) * (p[d] - offset);
+    if (field == 1) h[j] = u(rng) * 3.0 - 1.5;
+    else h[j] = -0.8 * q + 0.7 * lin + 1e-4 * u(rng) + (field == 2 && j % 97 == 0 ? 1e6 : 0.0);
+  }
+  tree.set_heights(h.data(), cost.target_points());
+  long checked = 0, violations = 0, tighter = 0;
+  for (int i = 0; i < n; ++i) {
+    const double* xq = cost.source_points() + static_cast<size_t>(i) * D;
+    for (int32_t node = 0; node < tree.nodes(); ++node) {
+      double least = INFINITY;
+      for (int32_t j = tree.begin(node); j < tree.end(node); ++j) least = std::fmin(least, cost(i, j) + h[j]);
+      const double plain = cost.box_bound(xq, tree.lo(node), tree.hi(node)) + tree.least(node);
+      const double plane = cost.plane_bound(xq, tree.lo(node), tree.hi(node), tree.plane(node));
+      ++checked;
+      if (plain > least || plane > least) {
+        if (violations < 5) std::printf("bound above key: node %d query %d plain %.17g plane %.17g least %.17g\n", node, i, plain, plane, least);
+        ++violations;
+      }
+      tighter += plane > plain;
+    }
+  }
+  std::printf("field %d dim %d offset %g checked %ld violations %ld tighter %ld\n", field, D, offset, checked, violations, tighter);
+  return violations > 0;
+}
+
+int main() {
+  std::mt19937_64 rng(2026);
+  int bad = 0;
+  for (int field = 0; field < 3; ++field)
+    for (double offset : {0.0, 1e4}) bad |= check<2>(field, offset, rng) | check<3>(field, offset, rng);
+  return bad;
+}
