@@ -476,11 +476,9 @@ class DisplacementInterpolation:
             weight = mass[live] * self.manifold.kernel_normalization(part.sigma[live], q.shape[1])
             out, failure = _native.gaussian_sum(part.centers[live], part.sigma[live], weight, q, cutoff,
                                                 self.manifold.name)
-            if failure is None:
-                return out
-            if failure[0] != "input_error":
-                raise RuntimeError(f"native gaussian sum failed: {failure[1]}")
-            # a query grid too fine for the memory: the k-d tree path below
+            if failure is not None:
+                raise RuntimeError(f"native gaussian sum failed ({failure[0]}): {failure[1]}")
+            return out
         out = np.zeros(q.shape[0])
         for lo in range(0, live.size, chunk):
             idx = live[lo:lo + chunk]

@@ -139,6 +139,12 @@ def zips(tmp_path_factory):
     return {p: v[0] for p, v in found.items()}
 
 
+def zig(*args, cwd=None):
+    """Run zig's C++ compiler (the ziglang wheel): the platform builds and the native test
+    programs."""
+    subprocess.run([sys.executable, "-m", "ziglang", "c++", *args], check=True, capture_output=True, cwd=cwd)
+
+
 def shipped_library(zip_path, dest):
     """The native library exactly as a zip ships it (inside its solver wheel)."""
     import io

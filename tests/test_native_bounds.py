@@ -6,16 +6,13 @@ pricing pass miss a violating arc, so the certificate would not be one."""
 import os
 import re
 import subprocess
-import sys
 
-from conftest import ROOT
+from conftest import ROOT, zig
 
 
 def test_node_bounds_never_exceed_a_key_and_planes_are_tighter_on_smooth_heights(tmp_path):
     exe = str(tmp_path / "bound_check")
-    subprocess.run([sys.executable, "-m", "ziglang", "c++", "-O2", "-std=c++17",
-                    os.path.join(ROOT, "native", "tests", "bound_check.cpp"), "-o", exe],
-                   check=True, capture_output=True)
+    zig("-O2", "-std=c++17", os.path.join(ROOT, "native", "tests", "bound_check.cpp"), "-o", exe)
     run = subprocess.run([exe], capture_output=True, text=True)
     rows = [tuple(map(float, m)) for m in re.findall(
         r"field (\d+) dim (\d+) offset (\S+) checked (\d+) violations (\d+) tighter (\d+)", run.stdout)]

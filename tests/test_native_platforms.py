@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, shipped_library
+from conftest import ROOT, shipped_library, zig
 from displacement_interpolation.core import transport as tr
 
 BINDING = open(os.path.join(ROOT, "core", "_native.py")).read()
@@ -53,10 +53,6 @@ def write_problems(path, probs):
             fh.write(f"{metric} {len(a)} {len(b)} {dim} {p!r}\n")
             for arr in (a, b, *arrays):
                 fh.write(" ".join(repr(float(v)) for v in arr) + "\n")
-
-
-def zig(*args, cwd=None):
-    subprocess.run([sys.executable, "-m", "ziglang", "c++", *args], check=True, capture_output=True, cwd=cwd)
 
 
 def test_windows_dll_solves_under_wine(zips, tmp_path, rng):

@@ -7,6 +7,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "kdtree.hpp"
+
 namespace di {
 
 inline double power_p(double d, double p) {
@@ -110,10 +112,10 @@ struct EuclideanCost {
   // so the box distance from the shifted point bounds cost plus height. The terms cancel,
   // so the bound is lowered by far more than their rounding: 1e-10 of their magnitudes,
   // and for the rounding of x' (an ulp of |x| + |beta|) times the distance.
-  bool uses_planes() const { return p == 2.0 && (D > 0 || dim <= 16); }
+  bool uses_planes() const { return p == 2.0 && (D > 0 ? D : dim) <= KdTree::kMaxPlaneDim; }
   double plane_bound(const double* x, const double* lo, const double* hi, const double* plane) const {
     const int d_count = D > 0 ? D : dim;
-    double shifted[D > 0 ? D : 16], tilt = 0.0, tilt_size = 0.0, bb = 0.0, coords = 0.0;
+    double shifted[D > 0 ? D : KdTree::kMaxPlaneDim], tilt = 0.0, tilt_size = 0.0, bb = 0.0, coords = 0.0;
     const double* beta = plane + 1;
     for (int d = 0; d < d_count; ++d) {
       shifted[d] = x[d] - 0.5 * beta[d];

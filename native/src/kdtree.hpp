@@ -5,12 +5,11 @@
 // beat the k-th best key found so far. The bound comes from the cost (Cost::box_bound).
 //
 // The tree stores no per-arc state: O(m) nodes, boxes and per-node least heights, which
-// are recomputed in O(m) whenever the potentials are refreshed.
+// are recomputed in O(m) whenever the potentials are refreshed (O(m log m) with planes).
 //
 // Optionally (set_heights with the points) each node also keeps a plane under its heights,
 // h_j >= alpha + beta . (y_j - o) for its points, o the centre of its box: the least-squares
-// plane of its (y_j, h_j),
-// lowered until it lies below all of them. Potentials near optimum are smooth, so the plane
+// plane of its (y_j, h_j), lowered until it lies below all of them. Potentials near optimum are smooth, so the plane
 // follows the heights closely where the least height alone is far below most of them; a
 // cost that can use it (squared Euclidean: Cost::plane_bound) bounds a node much tighter.
 #pragma once
@@ -27,6 +26,7 @@ namespace di {
 class KdTree {
  public:
   static constexpr int32_t kLeafSize = 8;
+  static constexpr int kMaxPlaneDim = 16;  // planes are fitted up to this dimension
 
   // Build over `count` points of dimension `dim` (row-major). Afterwards `order()` maps
   // tree position -> input index; node ranges refer to tree positions, so callers that
@@ -92,7 +92,7 @@ class KdTree {
         least_[node] = best;
       }
     }
-    if (points) fit_planes(height, points);
+    if (points && dim_ <= kMaxPlaneDim) fit_planes(height, points);
     else plane_.clear();
   }
 
@@ -101,7 +101,8 @@ class KdTree {
   // then the least-squares slope and the offset that puts the plane under every point.
   void fit_planes(const double* height, const double* points) {
     const int d = dim_, w = 2 + d + d * d + d;  // count, sum h, sum y, sum y y^T, sum y h
-    std::vector<double> mom(static_cast<size_t>(nodes()) * w, 0.0);
+    std::vector<double>& mom = moments_;  // kept between calls: one fit per pricing pass
+    mom.assign(static_cast<size_t>(nodes()) * w, 0.0);
     for (int32_t node = nodes() - 1; node >= 0; --node) {
       double* m = &mom[static_cast<size_t>(node) * w];
       const int32_t c = child_[node];
@@ -120,7 +121,7 @@ class KdTree {
       }
     }
     plane_.assign(static_cast<size_t>(nodes()) * (d + 2), 0.0);
-    std::vector<double> sys(static_cast<size_t>(d) * (d + 1));
+    double sys[kMaxPlaneDim * (kMaxPlaneDim + 1)];
     for (int32_t node = 0; node < nodes(); ++node) {
       const double* m = &mom[static_cast<size_t>(node) * w];
       double* out = &plane_[static_cast<size_t>(node) * (d + 2)];
@@ -132,7 +133,7 @@ class KdTree {
         for (int b = 0; b < d; ++b) sys[a * (d + 1) + b] = m[2 + d + a * d + b] - m[2 + a] * m[2 + b] / n;
         sys[a * (d + 1) + d] = m[2 + d + d * d + a] - m[2 + a] * m[1] / n;
       }
-      solve_slope(sys.data(), d, beta);
+      solve_slope(sys, d, beta);
       // Relative to the box centre, so that coordinates far from the origin lose no digits.
       const double *lo = this->lo(node), *hi = this->hi(node);
       double alpha = std::numeric_limits<double>::infinity(), size = 0.0;
@@ -152,11 +153,11 @@ class KdTree {
   }
 
   static void solve_slope(double* sys, int d, double* beta) {
-    std::vector<int> row(d);
-    std::iota(row.begin(), row.end(), 0);
+    int row[kMaxPlaneDim];
+    bool dead[kMaxPlaneDim] = {};
+    std::iota(row, row + d, 0);
     double scale = 0.0;
     for (int a = 0; a < d; ++a) scale = std::max(scale, std::fabs(sys[a * (d + 1) + a]));
-    std::vector<bool> dead(d, false);
     for (int col = 0; col < d; ++col) {
       int best = col;
       for (int r = col + 1; r < d; ++r)
@@ -188,7 +189,7 @@ class KdTree {
 
   int dim_ = 0;
   std::vector<int32_t> order_, begin_, end_, child_;
-  std::vector<double> lo_, hi_, least_, plane_;
+  std::vector<double> lo_, hi_, least_, plane_, moments_;
 };
 
 }  // namespace di

@@ -726,7 +726,7 @@ class TransportSimplex {
       std::vector<double> zeros;
       if (guide_.empty()) zeros.assign(mt_, 0.0);
       const double* h = guide_.empty() ? zeros.data() : guide_.data();
-      tree_->set_heights(h, c_.uses_planes() ? c_.target_points() : nullptr);
+      set_tree_heights(h);
       parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
         TopK by_guide(ks);
         for (int32_t i = lo; i < hi; ++i) {
@@ -741,7 +741,7 @@ class TransportSimplex {
       });
       if (cancelled) return -1;
     }
-    tree_->set_heights(piv, c_.uses_planes() ? c_.target_points() : nullptr);
+    set_tree_heights(piv);
     std::vector<int64_t> violating(threads_, 0);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
       // When the last pass found few violating sources, most candidate lists are still
@@ -823,6 +823,9 @@ class TransportSimplex {
       }
     }
   }
+
+  // Heights for the k-d search, with planes under them where the cost can use them.
+  void set_tree_heights(const double* h) { tree_->set_heights(h, c_.uses_planes() ? c_.target_points() : nullptr); }
 
   // A lower bound of cost + height from xq to the targets of a tree node: the box's
   // distance plus the node's least height, or through the plane under its heights.
