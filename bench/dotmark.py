@@ -89,11 +89,15 @@ def main():
     ap.add_argument("--pot-max", type=int, default=64,
                     help="largest side for POT ot.emd (dense; on these lattices POT takes up to ~40 s at 64^2)")
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--extra-seeds", type=int, nargs="*", default=[1, 2],
+                    help="more pairs of every class at --extra-size (1 thread): one seed is one pair, not a class")
+    ap.add_argument("--extra-size", type=int, default=128)
     ap.add_argument("--merge", action="store_true",
                     help="replace only the rows of --sizes x --classes in the existing results file")
     args = ap.parse_args()
     rows, broken = [], []
     kept = earlier_rows("dotmark", lambda r: r["size"] in args.sizes and r["class"] in args.classes) if args.merge else []
+    # Seed 0 is the pair of each class in the main table; --extra-seeds add pairs at one size.
     print(f"{'class':<14}{'size':>5} | {'ours 1t s':>9}{'2t s':>8}{'MB':>6}{'pivots':>9}{'cert':>8} | {'POT s':>8}{'MB':>7}"
           f"{'x 1t':>7} | cost rel diff")
     for size in args.sizes:
@@ -121,8 +125,23 @@ def main():
             print(f"{kind:<14}{size:>5} | {o1['min']:9.2f}{row['ours_2t']['min']:8.2f}{o1['peak_mb']:6.0f}"
                   f"{o1['pivots']:9d}{cert:8.0e} | {tail}", flush=True)
             write_json("dotmark", {"rows": kept + rows, "certificate_failures": broken}, quiet=True)
+    if args.extra_size in args.sizes:
+        for seed in args.extra_seeds:
+            for kind in args.classes:
+                pts, a, b = problem(kind, args.extra_size, seed)
+                gc.collect()
+                (res, times), _, mb = measure(lambda: repeat(lambda: tr.solve(a, b, pts, pts, threads=1), args.repeats))
+                worst, failures = certify("grid", res, pts, pts, a, b)
+                rows.append({"class": kind, "size": args.extra_size, "seed": seed, "bins": args.extra_size ** 2,
+                             "zero_bins": int((a == 0).sum() + (b == 0).sum()),
+                             "ours_1t": {**times, "peak_mb": mb, "pivots": res.iterations, "rounds": res.rounds,
+                                         "cost": float(res.cost), "certificate_worst": worst, "failures": failures}})
+                broken += [f"{kind} {args.extra_size}^2 seed {seed}: {f}" for f in failures]
+                print(f"{kind:<14}{args.extra_size:>5} seed {seed} | {times['min']:9.2f}{'':8}{mb:6.0f}"
+                      f"{res.iterations:9d}{worst:8.0e}", flush=True)
+                write_json("dotmark", {"rows": kept + rows, "certificate_failures": broken}, quiet=True)
     order = {c: k for k, c in enumerate(CLASSES)}
-    rows = sorted(kept + rows, key=lambda r: (r["size"], order.get(r["class"], 99)))
+    rows = sorted(kept + rows, key=lambda r: (r["size"], r.get("seed", 0), order.get(r["class"], 99)))
     write_json("dotmark", {"rows": rows, "certificate_failures": broken})
     if broken:
         print("CERTIFICATE VIOLATED:\n  " + "\n  ".join(broken))

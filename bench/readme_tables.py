@@ -87,23 +87,41 @@ def dotmark_table():
     data = load("dotmark", "py311")
     if data is None:
         return "(no results yet: run `make bench`)"
-    other = {(r["class"], r["size"]): r for r in (load("dotmark", "py313") or {}).get("rows", [])}
+    other = {(r["class"], r["size"], r.get("seed", 0)): r for r in (load("dotmark", "py313") or {}).get("rows", [])}
     lines = ["| class | n × n | zero bins | ours 1 thread s | ours 2 threads s | pivots | rounds | cert | POT `emd` s "
              "| speed-up (1 thread) | cost rel. diff | 3.13: 1 / 2 threads s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in data["rows"]:
+        if r.get("seed", 0):
+            continue  # more pairs of a class: the line under the table
         o1, o2, pot = r["ours_1t"], r["ours_2t"], r.get("pot_emd")
-        o = other.get((r["class"], r["size"]))
+        o = other.get((r["class"], r["size"], 0))
         py313 = f"{sec(o['ours_1t']['min'])} / {sec(o['ours_2t']['min'])}" if o else "–"
         lines.append(f"| {r['class']} | {r['size']}² | {num(r['zero_bins'])} | {sec(o1['min'])} | {sec(o2['min'])} | "
                      f"{num(o1['pivots'])} | {o1['rounds']} | {min(o1['certificate_worst'], o2['certificate_worst']):.0e} | "
                      f"{sec(pot and pot['seconds'])} | {ratio(pot and pot['seconds'] / o1['min'])} | "
                      f"{'–' if not pot else f'{r['cost_rel_diff']:.0e}'} | {py313} |")
     failures = [f"{r['class']} {r['size']}²: {f}" for r in data["rows"] for k in ("ours_1t", "ours_2t")
-                for f in r[k]["failures"]]
+                for f in r.get(k, {}).get("failures", [])]
+    extra = [r for r in data["rows"] if r.get("seed", 0)]
+    extra_text = ""
+    if extra:
+        size = extra[0]["size"]
+        seeds = sorted({r["seed"] for r in extra})
+        per_class = []
+        for kind in dict.fromkeys(r["class"] for r in extra):
+            mine = [r for r in extra if r["class"] == kind]
+            times = " / ".join(sec(r["ours_1t"]["min"]) for r in mine)
+            o = [other.get((kind, size, r["seed"])) for r in mine]
+            alt = " / ".join(sec(x["ours_1t"]["min"]) for x in o if x)
+            per_class.append(f"{kind} {times}" + (f" ({alt})" if alt else ""))
+        worst = max(extra, key=lambda r: r["ours_1t"]["min"])
+        extra_text = (f"\n\nMore pairs per class at {size}² (seeds {', '.join(map(str, seeds))}; ours, 1 thread, s; "
+                      f"3.13 in brackets): " + "; ".join(per_class) +
+                      f". Slowest: {worst['class']} seed {worst['seed']}, {sec(worst['ours_1t']['min'])} s.")
     return "\n".join(lines) + f"\n\nFrom {provenance(data, 'dotmark-py311.json')}; min over the runs up to 128², one run at 256²" + \
         (". Certificate failures: " + "; ".join(failures) if failures else ", every certificate checked.") + \
-        "\n\n" + DOTMARK_ANCHORS
+        extra_text + "\n\n" + DOTMARK_ANCHORS
 
 
 def interpolate_table():

@@ -7,8 +7,9 @@
 //  * Masses are converted to 64-bit fixed point with an exact common total, so flow
 //    updates, ratio tests and degeneracy decisions are exact integer arithmetic.
 //  * Arcs are never stored. Pricing scans a shortlist (the k cheapest targets of every
-//    source under the current duals, cost cached) with block search; when the shortlist
-//    has no eligible arc, a pricing pass over all n*m pairs (both cores) refreshes it.
+//    source under the current duals, cost cached) with block search (in the last rounds,
+//    only the lists a pivot can have changed); when the shortlist has no eligible arc, a
+//    pricing pass over all n*m pairs (both cores) refreshes it.
 //    For geometric costs that pass is a branch-and-bound search in a k-d tree over the
 //    targets (cost lower bound to a box + least target potential in it), which skips
 //    whole regions that provably hold no better arc; for dense costs it is a plain scan.
@@ -190,7 +191,8 @@ class TransportSimplex {
       if (violating == 0) break;  // a full pass over all pairs found no violation
       if (out_of_time()) return TIME_LIMIT;
       if (ctl_) ctl_->phase.store(2);
-      for (int64_t k; (k = price_shortlist()) >= 0;) {
+      start_events(rounds_ > 1 && violating * 64 <= ns_);
+      for (int64_t k; (k = events_ ? price_dirty() : price_shortlist()) >= 0;) {
         pivot(static_cast<int32_t>(k / per_source_), cand_j_[k], cand_c_[k]);
         ++iterations_;
         if (opt_.max_iterations > 0 && iterations_ >= opt_.max_iterations) return ITERATION_LIMIT;
@@ -264,8 +266,25 @@ class TransportSimplex {
   std::vector<int32_t> cand_j_;
   std::vector<double> cand_c_;
   int32_t per_source_ = 0;
-  int32_t price_block_ = 1;  // sources per block of the shortlist's block search
   int32_t cand_pos_ = 0;  // the source where the next block search starts
+
+  // Event pricing, for the last rounds: there a pricing pass finds only a few violating
+  // sources, and each pivot then makes a few new arcs eligible somewhere, which the block
+  // search found by sweeping thousands of lists per pivot (measured on a DOTmark-style
+  // CauchyDensity 128^2 pair: 3,400 lists per pivot over 9 such rounds, two thirds of
+  // its fine level's time). A pivot lowers reduced costs only on
+  // arcs that leave the moved subtree (when its potentials rise) or enter it (when they
+  // fall), so only the lists of the subtree's sources, or of the sources listing its
+  // targets, can gain an eligible arc: those sources are marked dirty and only dirty lists
+  // are priced. The round starts with the pass's violating sources dirty, which are then
+  // the only ones with an eligible arc anywhere.
+  bool events_ = false;
+  std::vector<int32_t> violators_;           // sources found violating by the last pass
+  std::vector<int32_t> dirty_;               // sources whose lists may hold an eligible arc (a queue)
+  size_t dirty_head_ = 0;
+  std::vector<char> is_dirty_;
+  std::vector<int64_t> lister_start_;         // per target, the sources listing it
+  std::vector<int32_t> lister_;
 
   bool out_of_time() const {
     if (opt_.max_seconds <= 0) return false;
@@ -388,7 +407,23 @@ class TransportSimplex {
       link_blocks(last, first);
       link_blocks(end_of_rest, su);
     }
-    for (int32_t b = bnext_[sd]; b != su; b = bnext_[b]) btag_[b] += shift;
+    int64_t tokens = 0;
+    for (int32_t b = bnext_[sd]; b != su; b = bnext_[b]) btag_[b] += shift, tokens += bsize_[b];
+    if (events_) {
+      // Rising, its sources are marked (a walk over its tokens); falling, every source that
+      // lists one of its targets (about tokens / 6 targets, per_source_ listers each). Where
+      // that costs more than marking every source (a sweep, as the block search), do that.
+      const int64_t work = shift > 0 ? tokens / 2 : tokens / 6 * per_source_;
+      if (work > ns_) {
+        for (int32_t i = 0; i < ns_; ++i) mark_dirty(i);
+      } else {
+        for (int32_t b = bnext_[sd]; b != su; b = bnext_[b]) {
+          const int32_t* items = block_items(b);
+          for (int32_t k = 0, nodes = nodes_count(); k < bsize_[b]; ++k)
+            if (items[k] < nodes) moved(items[k], shift);
+        }
+      }
+    }
     // Along the stem the arcs turn round: the tokens of stem_[i]'s arc to stem_[i+1] now
     // belong to stem_[i+1] (down and up swapped), and w's freed tokens become q's.
     const size_t k = stem_.size() - 1;
@@ -607,33 +642,88 @@ class TransportSimplex {
   }
   int32_t nodes_count() const { return root_ + 1; }
 
-  // Block search over the shortlist, by source (one potential per source for its whole
-  // list): returns the most negative arc of the first block of sources that holds an
-  // eligible arc, or -1 when no shortlist arc is eligible.
+  // Block search over the shortlist with blocks of one source (one potential for its
+  // whole list): from where the last search stopped, the first source whose list holds an
+  // eligible arc enters its most negative one; -1 when no shortlist arc is eligible.
+  // Blocks of one source beat the earlier ~sqrt(arcs)/4 on the DOTmark-style classes
+  // (128^2: 3-5 % faster, 256^2: 10-13 %) and tie on random masses.
   int64_t price_shortlist() {
     if (cand_j_.empty()) return -1;
-    const int32_t k = per_source_, block = price_block_;
-    double best = 0.0;
-    int64_t best_k = -1;
-    int32_t in_block = 0;
     int32_t i = cand_pos_;
     for (int32_t seen = 0; seen < ns_; ++seen) {
-      const double pu = pi(i), mu = mag_[i];
-      const size_t base = static_cast<size_t>(i) * k;
-      for (int32_t q = 0; q < k; ++q) {
-        const int32_t b = ns_ + cand_j_[base + q];
-        const double c = cand_c_[base + q];
-        const double r = c - pu + pi(b);
-        if (r < best && violates(r, c, mu, mag_[b])) best = r, best_k = static_cast<int64_t>(base + q);
-      }
+      const int64_t k = best_in_list(i);
       if (++i == ns_) i = 0;
-      if (++in_block == block) {
-        if (best_k >= 0) break;
-        in_block = 0;
+      if (k >= 0) {
+        cand_pos_ = i;
+        return k;
       }
     }
-    cand_pos_ = i;
+    return -1;
+  }
+  // The most negative eligible arc of source i's list, or -1.
+  int64_t best_in_list(int32_t i) const {
+    const double pu = pi(i), mu = mag_[i];
+    const size_t base = static_cast<size_t>(i) * per_source_;
+    double best = 0.0;
+    int64_t best_k = -1;
+    for (int32_t q = 0; q < per_source_; ++q) {
+      const int32_t b = ns_ + cand_j_[base + q];
+      const double c = cand_c_[base + q];
+      const double r = c - pu + pi(b);
+      if (r < best && violates(r, c, mu, mag_[b])) best = r, best_k = static_cast<int64_t>(base + q);
+    }
     return best_k;
+  }
+
+  void mark_dirty(int32_t i) {
+    if (!is_dirty_[i]) is_dirty_[i] = 1, dirty_.push_back(i);
+  }
+  // Event pricing for this round or not; when on, the reverse lists are rebuilt (the pass
+  // just rewrote some lists) and the pass's violating sources are the dirty ones.
+  void start_events(bool on) {
+    events_ = on;
+    if (!on) return;
+    const size_t total = cand_j_.size();
+    lister_start_.assign(mt_ + 1, 0);
+    for (size_t e = 0; e < total; ++e) ++lister_start_[cand_j_[e] + 1];
+    // (counts first, then their prefix sums: the CSR of the transposed lists)
+    for (int32_t j = 0; j < mt_; ++j) lister_start_[j + 1] += lister_start_[j];
+    lister_.resize(total);
+    std::vector<int64_t> fill(lister_start_.begin(), lister_start_.end() - 1);
+    for (size_t e = 0; e < total; ++e) lister_[fill[cand_j_[e]]++] = static_cast<int32_t>(e / per_source_);
+    is_dirty_.assign(ns_, 0);
+    dirty_.clear();
+    dirty_head_ = 0;
+    for (int32_t i : violators_) mark_dirty(i);
+  }
+  // The best eligible arc of the first dirty source that has one (FIFO), or -1.
+  int64_t price_dirty() {
+    while (dirty_head_ < dirty_.size()) {
+      const int32_t i = dirty_[dirty_head_++];
+      is_dirty_[i] = 0;
+      const int64_t k = best_in_list(i);
+      if (k >= 0) {
+        if (dirty_head_ > 4096 && 2 * dirty_head_ > dirty_.size()) {
+          dirty_.erase(dirty_.begin(), dirty_.begin() + static_cast<std::ptrdiff_t>(dirty_head_));
+          dirty_head_ = 0;
+        }
+        mark_dirty(i);  // its list may hold more
+        return k;
+      }
+    }
+    dirty_.clear();
+    dirty_head_ = 0;
+    return -1;
+  }
+  // A node of the subtree a pivot just moved by `shift`: mark the lists that may have
+  // gained an eligible arc.
+  void moved(int32_t v, double shift) {
+    if (v < ns_) {
+      if (shift > 0) mark_dirty(v);
+    } else if (shift < 0) {
+      const int32_t j = v - ns_;
+      for (int64_t e = lister_start_[j]; e < lister_start_[j + 1]; ++e) mark_dirty(lister_[e]);
+    }
   }
 
   // One pass over all pairs (both cores). Each source keeps `ks` static candidates (its
@@ -648,11 +738,6 @@ class TransportSimplex {
     if (!cand_j_.empty()) return false;
     per_source_ = static_candidates() + dynamic_candidates();
     const size_t total = static_cast<size_t>(ns_) * per_source_;
-    // Blocks of ~sqrt(total) / 4 arcs: a quarter of the textbook sqrt(total) took fewer
-    // pivots and less time on every measured class (the chosen arc is as good; a pivot
-    // costs less pricing).
-    const double arcs = std::max(64.0, 0.25 * std::sqrt(static_cast<double>(total)));
-    price_block_ = std::max<int32_t>(1, static_cast<int32_t>(arcs / per_source_));
     cand_j_.assign(total, 0);
     cand_c_.assign(total, 0.0);
     return true;
@@ -675,7 +760,7 @@ class TransportSimplex {
     const int ks = static_candidates(), kd = dynamic_candidates(), k = ks + kd;
     const bool first = allocate_shortlist();
     std::atomic<bool> cancelled{false};
-    std::vector<int64_t> violating(threads_, 0);
+    std::vector<std::vector<int32_t>> bad_sources(threads_);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
       const double* piv = pi_.data() + ns_;
       const double* magv = mag_.data() + ns_;
@@ -697,7 +782,7 @@ class TransportSimplex {
           if (first) by_cost.offer(guide_.empty() ? c : c + guide_[j], c, j);
           if (violator < 0 && violates(r, c, mu, magv[j])) violator = j, violator_cost = c;
         }
-        violating[t] += violator >= 0;
+        if (violator >= 0) bad_sources[t].push_back(i);
         const size_t base = static_cast<size_t>(i) * k;
         if (first) by_cost.write(&cand_j_[base], &cand_c_[base]);
         by_reduced.write(&cand_j_[base + ks], &cand_c_[base + ks]);
@@ -705,9 +790,13 @@ class TransportSimplex {
       }
     });
     if (cancelled) return -1;
-    int64_t count = 0;
-    for (int64_t v : violating) count += v;
-    return count;
+    return gather_violators(bad_sources);
+  }
+  // The violating sources of a pass's threads, in source order; returns their number.
+  int64_t gather_violators(const std::vector<std::vector<int32_t>>& per_thread) {
+    violators_.clear();
+    for (const auto& part : per_thread) violators_.insert(violators_.end(), part.begin(), part.end());
+    return static_cast<int64_t>(violators_.size());
   }
 
   // The same pass through the k-d tree. Keys are c_ij + pi_t[j] (the reduced cost plus the
@@ -742,7 +831,7 @@ class TransportSimplex {
       if (cancelled) return -1;
     }
     set_tree_heights(piv);
-    std::vector<int64_t> violating(threads_, 0);
+    std::vector<std::vector<int32_t>> bad_sources(threads_);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
       // When the last pass found few violating sources, most candidate lists are still
       // good: this pass then only looks for each source's least reduced cost (a far
@@ -761,6 +850,13 @@ class TransportSimplex {
         const double pu = pi_[i], mu = mag_[i];
         TopK& found = light ? least : by_reduced;
         found.clear();
+        // Its tree arc to its parent has the key pu (reduced cost 0): offered first, it
+        // lets the search prune from the start.
+        if (light && parent_[i] != root_) {
+          const int32_t j = parent_[i] - ns_;
+          const double c = c_(i, j);
+          found.offer(c + piv[j], c, j);
+        }
         search_least(i, xq, found, stack, piv);
         int32_t violator = -1;
         double violator_cost = 0.0;
@@ -779,15 +875,12 @@ class TransportSimplex {
           search_least(i, xq, by_reduced, stack, piv);
         }
         if (!light || bad) by_reduced.write(&cand_j_[base + ks], &cand_c_[base + ks]);
-        if (bad) keep_violator(i, base + ks, violator, violator_cost);
-        violating[t] += bad;
+        if (bad) keep_violator(i, base + ks, violator, violator_cost), bad_sources[t].push_back(i);
       }
     });
     if (cancelled) return -1;
-    int64_t count = 0;
-    for (int64_t v : violating) count += v;
-    last_violating_ = count;
-    return count;
+    last_violating_ = gather_violators(bad_sources);
+    return last_violating_;
   }
   int64_t last_violating_ = -1;  // violating sources found by the last pricing pass
 
