@@ -96,6 +96,15 @@ def main():
                     help="replace only the rows of --sizes x --classes in the existing results file")
     args = ap.parse_args()
     rows, broken = [], []
+
+    def ours(a, b, pts, threads, runs):
+        """Our solve of one pair, timed (min of `runs`), certified over all pairs."""
+        gc.collect()
+        (res, times), _, mb = measure(lambda: repeat(lambda: tr.solve(a, b, pts, pts, threads=threads), runs))
+        worst, failures = certify("grid", res, pts, pts, a, b)
+        return {**times, "peak_mb": mb, "pivots": res.iterations, "rounds": res.rounds,
+                "cost": float(res.cost), "certificate_worst": worst, "failures": failures}
+
     kept = earlier_rows("dotmark", lambda r: r["size"] in args.sizes and r["class"] in args.classes) if args.merge else []
     # Seed 0 is the pair of each class in the main table; --extra-seeds add pairs at one size.
     print(f"{'class':<14}{'size':>5} | {'ours 1t s':>9}{'2t s':>8}{'MB':>6}{'pivots':>9}{'cert':>8} | {'POT s':>8}{'MB':>7}"
@@ -105,13 +114,8 @@ def main():
             pts, a, b = problem(kind, size)
             row = {"class": kind, "size": size, "bins": size * size, "zero_bins": int((a == 0).sum() + (b == 0).sum())}
             for threads in (1, 2):
-                gc.collect()
-                runs = args.repeats if size <= 128 else 1
-                (res, times), _, mb = measure(lambda: repeat(lambda: tr.solve(a, b, pts, pts, threads=threads), runs))
-                worst, failures = certify("grid", res, pts, pts, a, b)
-                row[f"ours_{threads}t"] = {**times, "peak_mb": mb, "pivots": res.iterations, "rounds": res.rounds,
-                                           "cost": float(res.cost), "certificate_worst": worst, "failures": failures}
-                broken += [f"{kind} {size}^2 ({threads} thread): {f}" for f in failures]
+                row[f"ours_{threads}t"] = ours(a, b, pts, threads, args.repeats if size <= 128 else 1)
+                broken += [f"{kind} {size}^2 ({threads} thread): {f}" for f in row[f"ours_{threads}t"]["failures"]]
             if size <= args.pot_max:
                 gc.collect()
                 cost, secs, mb = measure(lambda: float(ot.emd2(a, b, ot.dist(pts, pts), numItermax=10**9)))
@@ -129,16 +133,12 @@ def main():
         for seed in args.extra_seeds:
             for kind in args.classes:
                 pts, a, b = problem(kind, args.extra_size, seed)
-                gc.collect()
-                (res, times), _, mb = measure(lambda: repeat(lambda: tr.solve(a, b, pts, pts, threads=1), args.repeats))
-                worst, failures = certify("grid", res, pts, pts, a, b)
+                o1 = ours(a, b, pts, 1, args.repeats)
                 rows.append({"class": kind, "size": args.extra_size, "seed": seed, "bins": args.extra_size ** 2,
-                             "zero_bins": int((a == 0).sum() + (b == 0).sum()),
-                             "ours_1t": {**times, "peak_mb": mb, "pivots": res.iterations, "rounds": res.rounds,
-                                         "cost": float(res.cost), "certificate_worst": worst, "failures": failures}})
-                broken += [f"{kind} {args.extra_size}^2 seed {seed}: {f}" for f in failures]
-                print(f"{kind:<14}{args.extra_size:>5} seed {seed} | {times['min']:9.2f}{'':8}{mb:6.0f}"
-                      f"{res.iterations:9d}{worst:8.0e}", flush=True)
+                             "zero_bins": int((a == 0).sum() + (b == 0).sum()), "ours_1t": o1})
+                broken += [f"{kind} {args.extra_size}^2 seed {seed}: {f}" for f in o1["failures"]]
+                print(f"{kind:<14}{args.extra_size:>5} seed {seed} | {o1['min']:9.2f}{'':8}{o1['peak_mb']:6.0f}"
+                      f"{o1['pivots']:9d}{o1['certificate_worst']:8.0e}", flush=True)
                 write_json("dotmark", {"rows": kept + rows, "certificate_failures": broken}, quiet=True)
     order = {c: k for k, c in enumerate(CLASSES)}
     rows = sorted(kept + rows, key=lambda r: (r["size"], r.get("seed", 0), order.get(r["class"], 99)))

@@ -191,7 +191,7 @@ class TransportSimplex {
       if (violating == 0) break;  // a full pass over all pairs found no violation
       if (out_of_time()) return TIME_LIMIT;
       if (ctl_) ctl_->phase.store(2);
-      start_events(rounds_ > 1 && violating * 64 <= ns_);
+      start_events(rounds_ > 1 && few_violators());
       for (int64_t k; (k = events_ ? price_dirty() : price_shortlist()) >= 0;) {
         pivot(static_cast<int32_t>(k / per_source_), cand_j_[k], cand_c_[k]);
         ++iterations_;
@@ -792,6 +792,9 @@ class TransportSimplex {
     if (cancelled) return -1;
     return gather_violators(bad_sources);
   }
+  // The last pass found violations at few sources (at most 1/64 of them): the tail, where
+  // the next pass is a light one and the pivots between are priced by events.
+  bool few_violators() const { return static_cast<int64_t>(violators_.size()) * 64 <= ns_; }
   // The violating sources of a pass's threads, in source order; returns their number.
   int64_t gather_violators(const std::vector<std::vector<int32_t>>& per_thread) {
     violators_.clear();
@@ -837,7 +840,7 @@ class TransportSimplex {
       // good: this pass then only looks for each source's least reduced cost (a far
       // cheaper search, and just as much a certificate when nothing violates) and refreshes
       // the lists of the sources that violate.
-      const bool light = !first && last_violating_ >= 0 && last_violating_ * 64 <= ns_;
+      const bool light = !first && few_violators();
       TopK by_reduced(kd), least(1);
       std::vector<std::pair<int32_t, double>>& stack = stacks[t];
       for (int32_t i = lo; i < hi; ++i) {
@@ -879,10 +882,8 @@ class TransportSimplex {
       }
     });
     if (cancelled) return -1;
-    last_violating_ = gather_violators(bad_sources);
-    return last_violating_;
+    return gather_violators(bad_sources);
   }
-  int64_t last_violating_ = -1;  // violating sources found by the last pricing pass
 
   // Branch and bound for the least keys c_ij + height[j] of source i, with the tree's
   // per-node least heights set from the same `height`. A node is skipped when its bound is
