@@ -285,6 +285,13 @@ class TransportSimplex {
   std::vector<char> is_dirty_;
   std::vector<int64_t> lister_start_;         // per target, the sources listing it
   std::vector<int32_t> lister_;
+  // Light passes skip what moved together. A source that the last pass found clean had
+  // no violating arc then, and an arc's reduced cost has since changed by the rise of its
+  // target's potential less that of its source; so where no target of a k-d node rose
+  // less than the source (fell relative to it), the node holds no new violation.
+  std::vector<double> pass_pi_;         // the potentials at the last pass
+  std::vector<double> least_rise_;      // per k-d node, its targets' least rise since then
+  std::vector<char> was_violator_;
 
   bool out_of_time() const {
     if (opt_.max_seconds <= 0) return false;
@@ -834,15 +841,27 @@ class TransportSimplex {
       if (cancelled) return -1;
     }
     set_tree_heights(piv);
+    // When the last pass found few violating sources, most candidate lists are still
+    // good: this pass then only looks for each source's least reduced cost (a far cheaper
+    // search, and just as much a certificate when nothing violates) and refreshes the lists
+    // of the sources that violate. It skips what moved together since the last pass (see
+    // least_rise_); when that finds nothing, a pass without the skip certifies.
+    const bool light = !first && few_violators();
+    int64_t violating = tree_pass(ks, kd, light, light);
+    if (light && violating == 0) violating = tree_pass(ks, kd, true, false);
+    pass_pi_.assign(pi_.begin(), pi_.end());
+    return violating;
+  }
+  int64_t tree_pass(int ks, int kd, bool light, bool skip) {
+    const int k = ks + kd;
+    const double* piv = pi_.data() + ns_;
+    const double* magv = mag_.data() + ns_;
+    const bool skip_moved = skip && set_least_rise();
+    std::atomic<bool> cancelled{false};
     std::vector<std::vector<int32_t>> bad_sources(threads_);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
-      // When the last pass found few violating sources, most candidate lists are still
-      // good: this pass then only looks for each source's least reduced cost (a far
-      // cheaper search, and just as much a certificate when nothing violates) and refreshes
-      // the lists of the sources that violate.
-      const bool light = !first && few_violators();
       TopK by_reduced(kd), least(1);
-      std::vector<std::pair<int32_t, double>>& stack = stacks[t];
+      std::vector<std::pair<int32_t, double>> stack;
       for (int32_t i = lo; i < hi; ++i) {
         if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
           cancelled = true;
@@ -851,6 +870,8 @@ class TransportSimplex {
         const double* xq = c_.source_points() + static_cast<size_t>(i) * tree_->dim();
         const size_t base = static_cast<size_t>(i) * k;
         const double pu = pi_[i], mu = mag_[i];
+        const double rise = skip_moved ? pu - pass_pi_[i] : 0.0;
+        const double* rise_p = skip_moved && !was_violator_[i] ? &rise : nullptr;
         TopK& found = light ? least : by_reduced;
         found.clear();
         // Its tree arc to its parent has the key pu (reduced cost 0): offered first, it
@@ -860,7 +881,7 @@ class TransportSimplex {
           const double c = c_(i, j);
           found.offer(c + piv[j], c, j);
         }
-        search_least(i, xq, found, stack, piv);
+        search_least(i, xq, found, stack, piv, rise_p);
         int32_t violator = -1;
         double violator_cost = 0.0;
         for (int q = 0; q < found.size && violator < 0; ++q) {
@@ -884,19 +905,43 @@ class TransportSimplex {
     if (cancelled) return -1;
     return gather_violators(bad_sources);
   }
+  // Per k-d node, the least rise of its targets' potentials since the last pass, and which
+  // sources that pass found violating; false when there was no last pass to compare with.
+  bool set_least_rise() {
+    if (pass_pi_.size() != pi_.size()) return false;
+    const int32_t nodes = tree_->nodes();
+    least_rise_.resize(nodes);
+    for (int32_t node = nodes - 1; node >= 0; --node) {
+      const int32_t ch = tree_->child(node);
+      double least = std::numeric_limits<double>::infinity();
+      if (ch >= 0) {
+        least = std::min(least_rise_[ch], least_rise_[ch + 1]);
+      } else {
+        for (int32_t j = tree_->begin(node), e = tree_->end(node); j < e; ++j)
+          least = std::min(least, pi_[ns_ + j] - pass_pi_[ns_ + j]);
+      }
+      least_rise_[node] = least;
+    }
+    was_violator_.assign(ns_, 0);
+    for (int32_t i : violators_) was_violator_[i] = 1;
+    return true;
+  }
 
   // Branch and bound for the least keys c_ij + height[j] of source i, with the tree's
   // per-node least heights set from the same `height`. A node is skipped when its bound is
   // no less than the k-th key found; in floating point the bound never exceeds the key of
   // a point inside (see box_bound).
+  // With `rise` (the source's own rise since the last pass, when that pass found it clean),
+  // nodes whose targets all rose at least as much are skipped too.
   void search_least(int32_t i, const double* xq, TopK& top, std::vector<std::pair<int32_t, double>>& stack,
-                    const double* height) const {
+                    const double* height, const double* rise = nullptr) const {
     stack.clear();
     stack.emplace_back(0, -std::numeric_limits<double>::infinity());
     while (!stack.empty()) {
       const auto [node, bound] = stack.back();
       stack.pop_back();
       if (bound >= top.threshold()) continue;
+      if (rise && least_rise_[node] >= *rise) continue;
       const int32_t ch = tree_->child(node);
       if (ch < 0) {
         for (int32_t j = tree_->begin(node), e = tree_->end(node); j < e; ++j) {
