@@ -285,6 +285,12 @@ class TransportSimplex {
   std::vector<char> is_dirty_;
   std::vector<int64_t> lister_start_;         // per target, the sources listing it
   std::vector<int32_t> lister_;
+  // The index is rebuilt after a pass that rewrote every list; after a light pass, the
+  // few lists it rewrote are added as extra entries (per target, a chain through
+  // extra_next_), and the entries of their old lists stay: a needless mark is harmless.
+  bool listers_stale_ = true;
+  std::vector<int32_t> rewritten_;            // sources whose lists changed since then
+  std::vector<int32_t> extra_head_, extra_next_, extra_source_;
   // Light passes skip what moved together. A source that the last pass found clean had
   // no violating arc then, and an arc's reduced cost has since changed by the rise of its
   // target's potential less that of its source; so where no target of a k-d node rose
@@ -690,6 +696,31 @@ class TransportSimplex {
   void start_events(bool on) {
     events_ = on;
     if (!on) return;
+    if (!listers_stale_) {
+      const int ks = static_candidates();
+      for (int32_t i : rewritten_) {
+        const size_t base = static_cast<size_t>(i) * per_source_;
+        for (int32_t q = ks; q < per_source_; ++q) {
+          const int32_t j = cand_j_[base + q];
+          extra_next_.push_back(extra_head_[j]);
+          extra_source_.push_back(i);
+          extra_head_[j] = static_cast<int32_t>(extra_source_.size() - 1);
+        }
+      }
+    } else {
+      build_listers();
+    }
+    rewritten_.clear();
+    is_dirty_.assign(ns_, 0);
+    dirty_.clear();
+    dirty_head_ = 0;
+    for (int32_t i : violators_) mark_dirty(i);
+  }
+  void build_listers() {
+    listers_stale_ = false;
+    extra_head_.assign(mt_, -1);
+    extra_next_.clear();
+    extra_source_.clear();
     const size_t total = cand_j_.size();
     lister_start_.assign(mt_ + 1, 0);
     for (size_t e = 0; e < total; ++e) ++lister_start_[cand_j_[e] + 1];
@@ -698,10 +729,6 @@ class TransportSimplex {
     lister_.resize(total);
     std::vector<int64_t> fill(lister_start_.begin(), lister_start_.end() - 1);
     for (size_t e = 0; e < total; ++e) lister_[fill[cand_j_[e]]++] = static_cast<int32_t>(e / per_source_);
-    is_dirty_.assign(ns_, 0);
-    dirty_.clear();
-    dirty_head_ = 0;
-    for (int32_t i : violators_) mark_dirty(i);
   }
   // The best eligible arc of the first dirty source that has one (FIFO), or -1.
   int64_t price_dirty() {
@@ -730,6 +757,7 @@ class TransportSimplex {
     } else if (shift < 0) {
       const int32_t j = v - ns_;
       for (int64_t e = lister_start_[j]; e < lister_start_[j + 1]; ++e) mark_dirty(lister_[e]);
+      for (int32_t e = extra_head_[j]; e >= 0; e = extra_next_[e]) mark_dirty(extra_source_[e]);
     }
   }
 
@@ -766,6 +794,7 @@ class TransportSimplex {
   int64_t refresh_by_scan() {
     const int ks = static_candidates(), kd = dynamic_candidates(), k = ks + kd;
     const bool first = allocate_shortlist();
+    listers_stale_ = true;
     std::atomic<bool> cancelled{false};
     std::vector<std::vector<int32_t>> bad_sources(threads_);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
@@ -903,7 +932,10 @@ class TransportSimplex {
       }
     });
     if (cancelled) return -1;
-    return gather_violators(bad_sources);
+    const int64_t violating = gather_violators(bad_sources);
+    if (light) rewritten_.insert(rewritten_.end(), violators_.begin(), violators_.end());
+    else listers_stale_ = true;
+    return violating;
   }
   // Per k-d node, the least rise of its targets' potentials since the last pass, and which
   // sources that pass found violating; false when there was no last pass to compare with.
