@@ -282,6 +282,7 @@ class TransportSimplex {
   std::vector<int32_t> violators_;           // sources found violating by the last pass
   std::vector<int32_t> dirty_;               // sources whose lists may hold an eligible arc (a queue)
   size_t dirty_head_ = 0;
+  int32_t sweep_left_ = 0;                    // lists a sweep has still to price (every list may have gained)
   std::vector<char> is_dirty_;
   std::vector<int64_t> lister_start_;         // per target, the sources listing it
   std::vector<int32_t> lister_;
@@ -425,10 +426,12 @@ class TransportSimplex {
     if (events_) {
       // Rising, its sources are marked (a walk over its tokens); falling, every source that
       // lists one of its targets (about tokens / 6 targets, per_source_ listers each). Where
-      // that costs more than marking every source (a sweep, as the block search), do that.
+      // that costs more than marking every source, every list is due instead: a sweep after
+      // the marked ones, from where the last sweep stopped (marking all of them, in index
+      // order, cost 16k marks per such pivot and restarted at source 0 every time).
       const int64_t work = shift > 0 ? tokens / 2 : tokens / 6 * per_source_;
       if (work > ns_) {
-        for (int32_t i = 0; i < ns_; ++i) mark_dirty(i);
+        sweep_left_ = ns_;
       } else {
         for (int32_t b = bnext_[sd]; b != su; b = bnext_[b]) {
           const int32_t* items = block_items(b);
@@ -714,6 +717,7 @@ class TransportSimplex {
     is_dirty_.assign(ns_, 0);
     dirty_.clear();
     dirty_head_ = 0;
+    sweep_left_ = 0;
     for (int32_t i : violators_) mark_dirty(i);
   }
   void build_listers() {
@@ -747,6 +751,17 @@ class TransportSimplex {
     }
     dirty_.clear();
     dirty_head_ = 0;
+    // Then the sweep, where one is due: from where the last one stopped, as the block search.
+    while (sweep_left_ > 0) {
+      const int32_t i = cand_pos_;
+      if (++cand_pos_ == ns_) cand_pos_ = 0;
+      --sweep_left_;
+      const int64_t k = best_in_list(i);
+      if (k >= 0) {
+        mark_dirty(i);
+        return k;
+      }
+    }
     return -1;
   }
   // A node of the subtree a pivot just moved by `shift`: mark the lists that may have
