@@ -862,10 +862,9 @@ class TransportSimplex {
     const int ks = static_candidates(), kd = dynamic_candidates(), k = ks + kd;
     const bool first = allocate_shortlist();
     const double* piv = pi_.data() + ns_;
-    const double* magv = mag_.data() + ns_;
-    std::atomic<bool> cancelled{false};
-    std::vector<std::vector<std::pair<int32_t, double>>> stacks(threads_);
     if (first) {
+      std::atomic<bool> cancelled{false};
+      std::vector<std::vector<std::pair<int32_t, double>>> stacks(threads_);
       std::vector<double> zeros;
       if (guide_.empty()) zeros.assign(mt_, 0.0);
       const double* h = guide_.empty() ? zeros.data() : guide_.data();
@@ -896,6 +895,8 @@ class TransportSimplex {
     pass_pi_.assign(pi_.begin(), pi_.end());
     return violating;
   }
+  // One pass over the sources: light (least reduced cost; lists rewritten only where it
+  // violates) or not (every dynamic list rewritten), skipping what moved together or not.
   int64_t tree_pass(int ks, int kd, bool light, bool skip) {
     const int k = ks + kd;
     const double* piv = pi_.data() + ns_;
