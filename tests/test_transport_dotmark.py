@@ -45,3 +45,15 @@ def test_20k_random_masses_certified(rng):
     res = tr.solve(a, b, x, y)
     assert res.warm_started
     chunked_certificate(res, x, y, a, b)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_long_tails_certified(seed):
+    # CauchyDensity pairs whose solves end in a dozen or more light passes, each skipping
+    # the k-d nodes that moved with the source since the last one: the last of them is the
+    # certificate, so the duals must hold over all 128^4 pairs to far below the solver's
+    # pricing noise, not only to the 1e-9 of the other checks.
+    pts, a, b = dotmark.problem("CauchyDensity", 128, seed)
+    res = tr.solve(a, b, pts, pts)
+    assert res.rounds >= 8
+    chunked_certificate(res, pts, pts, a, b, rtol=1e-12)

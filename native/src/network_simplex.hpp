@@ -292,13 +292,17 @@ class TransportSimplex {
   bool listers_stale_ = true;
   std::vector<int32_t> rewritten_;            // sources whose lists changed since then
   std::vector<int32_t> extra_head_, extra_next_, extra_source_;
-  // Light passes skip what moved together. A source that the last pass found clean had
-  // no violating arc then, and an arc's reduced cost has since changed by the rise of its
-  // target's potential less that of its source; so where no target of a k-d node rose
-  // less than the source (fell relative to it), the node holds no new violation.
+  // Light passes skip what moved together. Since the last pass an arc's reduced cost has
+  // changed by the rise of its target's potential less that of its source, so where no
+  // target of a k-d node rose less than the source, the node's arcs are no worse than then.
+  // What "no worse" needs to certify: settle_err_[i] bounds how far below zero the exact
+  // reduced costs of source i's arcs could be at the last pass (from the least key its
+  // search found, and its rounding; what it skipped then carries its bound on, plus the
+  // rounding of the rises). Nodes are skipped only while that bound stays below the
+  // pricing tolerance, so a skipping pass that finds nothing certifies as a full one.
   std::vector<double> pass_pi_;         // the potentials at the last pass
   std::vector<double> least_rise_;      // per k-d node, its targets' least rise since then
-  std::vector<char> was_violator_;
+  std::vector<double> settle_err_;      // per source (infinite: it violated, or no pass yet)
 
   bool out_of_time() const {
     if (opt_.max_seconds <= 0) return false;
@@ -888,20 +892,20 @@ class TransportSimplex {
     // good: this pass then only looks for each source's least reduced cost (a far cheaper
     // search, and just as much a certificate when nothing violates) and refreshes the lists
     // of the sources that violate. It skips what moved together since the last pass (see
-    // least_rise_); when that finds nothing, a pass without the skip certifies.
-    const bool light = !first && few_violators();
-    int64_t violating = tree_pass(ks, kd, light, light);
-    if (light && violating == 0) violating = tree_pass(ks, kd, true, false);
+    // least_rise_).
+    const int64_t violating = tree_pass(ks, kd, !first && few_violators());
     pass_pi_.assign(pi_.begin(), pi_.end());
     return violating;
   }
-  // One pass over the sources: light (least reduced cost; lists rewritten only where it
-  // violates) or not (every dynamic list rewritten), skipping what moved together or not.
-  int64_t tree_pass(int ks, int kd, bool light, bool skip) {
+  // One pass over the sources: light (least reduced cost, skipping what moved together;
+  // lists rewritten only where it violates) or not (every dynamic list rewritten).
+  int64_t tree_pass(int ks, int kd, bool light) {
     const int k = ks + kd;
     const double* piv = pi_.data() + ns_;
     const double* magv = mag_.data() + ns_;
-    const bool skip_moved = skip && set_least_rise();
+    const bool skip_moved = light && set_least_rise();
+    constexpr double u = std::numeric_limits<double>::epsilon() / 2;  // unit roundoff
+    settle_err_.resize(ns_, std::numeric_limits<double>::infinity());
     std::atomic<bool> cancelled{false};
     std::vector<std::vector<int32_t>> bad_sources(threads_);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
@@ -915,8 +919,10 @@ class TransportSimplex {
         const double* xq = c_.source_points() + static_cast<size_t>(i) * tree_->dim();
         const size_t base = static_cast<size_t>(i) * k;
         const double pu = pi_[i], mu = mag_[i];
+        // Skipped arcs stay above -(carried bound) >= -(tol - 4u) mu: never a violation.
         const double rise = skip_moved ? pu - pass_pi_[i] : 0.0;
-        const double* rise_p = skip_moved && !was_violator_[i] ? &rise : nullptr;
+        const double carried = settle_err_[i] + 2.01 * u * std::fabs(rise);
+        const double* rise_p = skip_moved && carried <= (tol_ - 4 * u) * mu ? &rise : nullptr;
         TopK& found = light ? least : by_reduced;
         found.clear();
         // Its tree arc to its parent has the key pu (reduced cost 0): offered first, it
@@ -939,6 +945,11 @@ class TransportSimplex {
         if (violator < 0 && found.size == found.k && found.threshold() < pu)
           violator = any_violation_below(i, xq, pu, mu, stack, piv, magv, violator_cost);
         const bool bad = violator >= 0;
+        double least_key = std::numeric_limits<double>::infinity();
+        for (int q = 0; q < found.size; ++q) least_key = std::min(least_key, found.key[q]);
+        double err = std::isfinite(least_key) ? std::max(0.0, pu - least_key) + 2 * u * (std::fabs(least_key) + mu) : 0.0;
+        if (rise_p) err = std::max(err, carried);
+        settle_err_[i] = bad ? std::numeric_limits<double>::infinity() : err;
         if (light && bad) {
           by_reduced.clear();
           search_least(i, xq, by_reduced, stack, piv);
@@ -953,8 +964,8 @@ class TransportSimplex {
     else listers_stale_ = true;
     return violating;
   }
-  // Per k-d node, the least rise of its targets' potentials since the last pass, and which
-  // sources that pass found violating; false when there was no last pass to compare with.
+  // Per k-d node, the least rise of its targets' potentials since the last pass; false
+  // when there was no last pass to compare with.
   bool set_least_rise() {
     if (pass_pi_.size() != pi_.size()) return false;
     const int32_t nodes = tree_->nodes();
@@ -970,8 +981,6 @@ class TransportSimplex {
       }
       least_rise_[node] = least;
     }
-    was_violator_.assign(ns_, 0);
-    for (int32_t i : violators_) was_violator_[i] = 1;
     return true;
   }
 
