@@ -698,8 +698,9 @@ class TransportSimplex {
   void mark_dirty(int32_t i) {
     if (!is_dirty_[i]) is_dirty_[i] = 1, dirty_.push_back(i);
   }
-  // Event pricing for this round or not; when on, the reverse lists are rebuilt (the pass
-  // just rewrote some lists) and the pass's violating sources are the dirty ones.
+  // Event pricing for this round or not; when on, the reverse lists are brought up to date
+  // (rebuilt after a pass that rewrote every list, else the light pass's rewritten lists
+  // chained in) and the pass's violating sources are the dirty ones.
   void start_events(bool on) {
     events_ = on;
     if (!on) return;
@@ -988,8 +989,8 @@ class TransportSimplex {
   // per-node least heights set from the same `height`. A node is skipped when its bound is
   // no less than the k-th key found; in floating point the bound never exceeds the key of
   // a point inside (see box_bound).
-  // With `rise` (the source's own rise since the last pass, when that pass found it clean),
-  // nodes whose targets all rose at least as much are skipped too.
+  // With `rise` (the source's own rise since the last pass, given when its carried bound
+  // allows: see settle_err_), nodes whose targets all rose at least as much are skipped too.
   void search_least(int32_t i, const double* xq, TopK& top, std::vector<std::pair<int32_t, double>>& stack,
                     const double* height, const double* rise = nullptr) const {
     stack.clear();
