@@ -7,7 +7,7 @@ import numpy as np
 _c_double_p = ctypes.POINTER(ctypes.c_double)
 _c_int32_p = ctypes.POINTER(ctypes.c_int32)
 
-ABI_VERSION = 5
+ABI_VERSION = 6
 METRIC_CODES = {"dense": 0, "euclidean": 1, "sphere": 2, "torus": 3}
 STATUS_NAMES = {0: "optimal", 1: "iteration_limit", 2: "time_limit", 3: "cancelled",
                 -1: "input_error", -2: "out_of_memory", -3: "internal_error"}
@@ -95,6 +95,9 @@ def library():
         lib.di_solve.restype = ctypes.c_int32
         lib.di_gaussian_sum.argtypes = [ctypes.POINTER(_GaussRequest), _c_double_p, ctypes.c_char_p, ctypes.c_int32]
         lib.di_gaussian_sum.restype = ctypes.c_int32
+        lib.di_kd_cells.argtypes = [_c_double_p, ctypes.c_int64, ctypes.c_int32, ctypes.c_int32,
+                                    ctypes.POINTER(ctypes.c_int64), ctypes.c_char_p, ctypes.c_int32]
+        lib.di_kd_cells.restype = ctypes.c_int32
         _lib = lib
         return lib
 
@@ -182,3 +185,17 @@ def gaussian_sum(centers, sigma, weight, query, cutoff, metric, threads=0):
     if code < 0:
         return None, (STATUS_NAMES.get(code, "internal_error"), err.value.decode("utf-8", "replace"))
     return out, None
+
+
+def kd_cells(points, rounds):
+    """Cell labels (int64, one per point) of `rounds` median splits along the widest extent
+    (see di_kd_cells), for validated (count, dim) float64 points."""
+    lib = library()
+    points = np.ascontiguousarray(points, np.float64)
+    labels = np.empty(points.shape[0], np.int64)
+    err = ctypes.create_string_buffer(512)
+    code = lib.di_kd_cells(_ptr(points, ctypes.c_double), points.shape[0], points.shape[1], int(rounds),
+                           _ptr(labels, ctypes.c_int64), err, len(err))
+    if code < 0:
+        raise RuntimeError(f"native k-d cells failed: {err.value.decode('utf-8', 'replace')}")
+    return labels

@@ -154,21 +154,7 @@ CLUSTER_SIZE_EQUAL_MASSES = 4
 def kd_clusters(pts, size=CLUSTER_SIZE):
     """Labels grouping points into k-d tree cells of size/2..size points (median splits)."""
     n = pts.shape[0]
-    order = np.arange(n)
-    group = np.zeros(n, np.intp)          # cell of each position in `order`, non-decreasing
-    for _ in range(max(0, int(np.ceil(np.log2(n / size))))):
-        pos = pts[order]
-        starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]])
-        sizes = np.diff(np.r_[starts, n])
-        cell = np.repeat(np.arange(starts.size), sizes)
-        widest = np.argmax(np.maximum.reduceat(pos, starts, axis=0) - np.minimum.reduceat(pos, starts, axis=0), axis=1)
-        perm = np.lexsort((pos[np.arange(n), widest[cell]], cell))
-        order = order[perm]
-        rank = np.arange(n) - np.repeat(starts, sizes)
-        group = 2 * cell + (rank >= np.repeat(sizes // 2, sizes))
-    labels = np.empty(n, np.intp)
-    labels[order] = np.unique(group, return_inverse=True)[1]
-    return labels
+    return _native.kd_cells(pts, max(0, int(np.ceil(np.log2(n / size)))) if n else 0)
 
 
 def _principal_axes(cell, pts, weight, cells):

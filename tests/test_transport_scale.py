@@ -174,6 +174,43 @@ def test_multiscale_start_is_used_and_cuts_pivots(rng):
     chunked_certificate(warm, x, y, a, b)
 
 
+def _median_split_cells(pts, size):
+    """The multiscale cells by the rule, in numpy (the oracle): every round, each cell is
+    ordered stably along its widest extent and split, its lower half floor(count / 2)."""
+    n = pts.shape[0]
+    order, group = np.arange(n), np.zeros(n, np.intp)
+    for _ in range(max(0, int(np.ceil(np.log2(n / size))))):
+        pos = pts[order]
+        starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]])
+        sizes = np.diff(np.r_[starts, n])
+        cell = np.repeat(np.arange(starts.size), sizes)
+        widest = np.argmax(np.maximum.reduceat(pos, starts, axis=0) - np.minimum.reduceat(pos, starts, axis=0), axis=1)
+        order = order[np.lexsort((pos[np.arange(n), widest[cell]], cell))]
+        group = 2 * cell + (np.arange(n) - np.repeat(starts, sizes) >= np.repeat(sizes // 2, sizes))
+    labels = np.empty(n, np.intp)
+    labels[order] = np.unique(group, return_inverse=True)[1]
+    return labels
+
+
+@pytest.mark.parametrize("kind", ["random", "lattice", "coincident", "3d"])
+def test_kd_cells_follow_the_median_split_rule(kind, rng):
+    """The native cells of a multiscale level equal the rule's, tie handling included (a
+    lattice ties whole rows), and their sizes differ by at most one."""
+    if kind == "random":
+        pts = rng.random((3001, 2))
+    elif kind == "lattice":
+        pts = np.stack(np.meshgrid(np.arange(37.0), np.arange(50.0), indexing="ij"), -1).reshape(-1, 2)
+    elif kind == "coincident":
+        pts = np.repeat(rng.random((40, 2)), 25, axis=0)
+    else:
+        pts = rng.normal(size=(2500, 3)) * [1.0, 3.0, 0.5]
+    for size in (2, 4):
+        labels = tr.kd_clusters(pts, size)
+        assert np.array_equal(labels, _median_split_cells(pts, size))
+        counts = np.bincount(labels)
+        assert counts.min() >= 1 and counts.max() <= size and counts.max() - counts.min() <= 1
+
+
 def test_warm_start_from_the_optimum_needs_no_pivot_and_any_support_is_safe(rng):
     n, m = 700, 900
     x, y, a, b = random_masses(rng, n, m, 0.1)

@@ -10,7 +10,7 @@
 
 #include "capi.h"
 
-int32_t di_abi_version() { return 5; }
+int32_t di_abi_version() { return 6; }
 
 void* di_control_new() { return new (std::nothrow) di::Control(); }
 void di_control_free(void* c) { delete static_cast<di::Control*>(c); }
@@ -155,6 +155,24 @@ int32_t di_gaussian_sum(const di_gauss_request* rq, double* out, char* error, in
     return -1;
   } catch (const std::bad_alloc&) {
     copy_message(error, error_size, "out of memory in the gaussian sum");
+    return -2;
+  } catch (const std::exception& e) {
+    copy_message(error, error_size, e.what());
+  }
+  return -3;
+}
+
+int32_t di_kd_cells(const double* points, int64_t count, int32_t dim, int32_t rounds, int64_t* labels, char* error,
+                    int32_t error_size) {
+  try {
+    if (count < 0 || dim < 1 || rounds < 0 || rounds > 62) throw di::InputError("k-d cells: bad count, dimension or rounds");
+    di::kd_cell_labels(points, count, dim, rounds, labels);
+    return 0;
+  } catch (const di::InputError& e) {
+    copy_message(error, error_size, e.what());
+    return -1;
+  } catch (const std::bad_alloc&) {
+    copy_message(error, error_size, "out of memory in the k-d cells");
     return -2;
   } catch (const std::exception& e) {
     copy_message(error, error_size, e.what());

@@ -90,7 +90,7 @@ struct di_gauss_request {
   int32_t threads;          /* 0: all hardware threads */
 };
 
-/* 5 for this layout of di_request/di_result/di_gauss_request; callers check it first. */
+/* 6 for this layout of di_request/di_result/di_gauss_request and di_kd_cells; callers check it first. */
 DI_API int32_t di_abi_version(void);
 
 /* A control block for one solve at a time: cancel flag and progress counters, safe to use
@@ -109,6 +109,14 @@ DI_API int32_t di_solve(const struct di_request* request, struct di_result* resu
 
 /* 0, or DI_INPUT_ERROR / DI_OUT_OF_MEMORY / DI_INTERNAL_ERROR with a message in `error`. */
 DI_API int32_t di_gaussian_sum(const struct di_gauss_request* request, double* out, char* error, int32_t error_size);
+
+/* The k-d cells of a multiscale level (the points of one side, count * dim, row-major):
+ * `rounds` times every cell is split at its median along its widest extent, the lower half
+ * taking floor(cell size / 2) points and ties keeping their earlier order. labels[k]
+ * receives the cell of point k (0 .. cells - 1, cells in split order). 0, or
+ * DI_INPUT_ERROR / DI_OUT_OF_MEMORY with a message in `error`. */
+DI_API int32_t di_kd_cells(const double* points, int64_t count, int32_t dim, int32_t rounds, int64_t* labels,
+                           char* error, int32_t error_size);
 
 #ifdef __cplusplus
 }

@@ -286,9 +286,10 @@ class TransportSimplex {
   std::vector<char> is_dirty_;
   std::vector<int64_t> lister_start_;         // per target, the sources listing it
   std::vector<int32_t> lister_;
-  // The index is rebuilt after a pass that rewrote every list; after a light pass, the
-  // few lists it rewrote are added as extra entries (per target, a chain through
-  // extra_next_), and the entries of their old lists stay: a needless mark is harmless.
+  // The index is rebuilt after the first pass (which writes every list) and once more
+  // lists were rewritten than there are sources; otherwise the lists light passes rewrote
+  // are added as extra entries (per target, a chain through extra_next_), and the entries
+  // of their old lists stay: a needless mark is harmless.
   bool listers_stale_ = true;
   std::vector<int32_t> rewritten_;            // sources whose lists changed since then
   std::vector<int32_t> extra_head_, extra_next_, extra_source_;
@@ -699,8 +700,8 @@ class TransportSimplex {
     if (!is_dirty_[i]) is_dirty_[i] = 1, dirty_.push_back(i);
   }
   // Event pricing for this round or not; when on, the reverse lists are brought up to date
-  // (rebuilt after a pass that rewrote every list, else the light pass's rewritten lists
-  // chained in) and the pass's violating sources are the dirty ones.
+  // (rebuilt when stale, else the rewritten lists chained in) and the pass's violating
+  // sources are the dirty ones.
   void start_events(bool on) {
     events_ = on;
     if (!on) return;
@@ -849,7 +850,7 @@ class TransportSimplex {
     return gather_violators(bad_sources);
   }
   // The last pass found violations at few sources (at most 1/64 of them): the tail, where
-  // the next pass is a light one and the pivots between are priced by events.
+  // the pivots until the next pass are priced by events.
   bool few_violators() const { return static_cast<int64_t>(violators_.size()) * 64 <= ns_; }
   // The violating sources of a pass's threads, in source order; returns their number.
   int64_t gather_violators(const std::vector<std::vector<int32_t>>& per_thread) {
@@ -889,12 +890,12 @@ class TransportSimplex {
       if (cancelled) return -1;
     }
     set_tree_heights(piv);
-    // When the last pass found few violating sources, most candidate lists are still
-    // good: this pass then only looks for each source's least reduced cost (a far cheaper
-    // search, and just as much a certificate when nothing violates) and refreshes the lists
-    // of the sources that violate. It skips what moved together since the last pass (see
-    // least_rise_).
-    const int64_t violating = tree_pass(ks, kd, !first && few_violators());
+    // After the first pass a pass only looks for each source's least reduced cost (a far
+    // cheaper search, and just as much a certificate when nothing violates) and rewrites
+    // the lists of the sources that violate; it skips what moved together since the last
+    // pass (see least_rise_). Rewriting every list again on the second pass, as when it
+    // followed many violations, cost more than it saved (DOTmark-style 128^2: 5-10 %).
+    const int64_t violating = tree_pass(ks, kd, !first);
     pass_pi_.assign(pi_.begin(), pi_.end());
     return violating;
   }
@@ -961,8 +962,11 @@ class TransportSimplex {
     });
     if (cancelled) return -1;
     const int64_t violating = gather_violators(bad_sources);
-    if (light) rewritten_.insert(rewritten_.end(), violators_.begin(), violators_.end());
-    else listers_stale_ = true;
+    // The reverse index is brought up to date from the rewritten lists, or rebuilt once
+    // more lists changed than a rebuild reads.
+    if (!light || rewritten_.size() + violators_.size() > static_cast<size_t>(ns_)) listers_stale_ = true;
+    if (listers_stale_) rewritten_.clear();
+    else rewritten_.insert(rewritten_.end(), violators_.begin(), violators_.end());
     return violating;
   }
   // Per k-d node, the least rise of its targets' potentials since the last pass; false
