@@ -88,7 +88,9 @@ def main():
     ap.add_argument("--classes", nargs="+", default=CLASSES)
     ap.add_argument("--pot-max", type=int, default=64,
                     help="largest side for POT ot.emd (dense; on these lattices POT takes up to ~40 s at 64^2)")
-    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="runs of ours per pair up to 128^2 (min reported): one identical solve here varies by "
+                         "up to a quarter between runs")
     ap.add_argument("--extra-seeds", type=int, nargs="*", default=[1, 2],
                     help="more pairs of every class at --extra-size (1 thread): one seed is one pair, not a class")
     ap.add_argument("--extra-size", type=int, default=128)

@@ -119,7 +119,8 @@ def dotmark_table():
         extra_text = (f"\n\nMore pairs per class at {size}² (seeds {', '.join(map(str, seeds))}; ours, 1 thread, s; "
                       f"3.13 in brackets): " + "; ".join(per_class) +
                       f". Slowest: {worst['class']} seed {worst['seed']}, {sec(worst['ours_1t']['min'])} s.")
-    return "\n".join(lines) + f"\n\nFrom {provenance(data, 'dotmark-py311.json')}; min over the runs up to 128², one run at 256²" + \
+    runs = max(r["ours_1t"]["runs"] for r in data["rows"] if r["size"] <= 128)
+    return "\n".join(lines) + f"\n\nFrom {provenance(data, 'dotmark-py311.json')}; ours the min of {runs} runs up to 128², one run at 256²; POT one run" + \
         (". Certificate failures: " + "; ".join(failures) if failures else ", every certificate checked.") + \
         extra_text + "\n\n" + DOTMARK_ANCHORS
 

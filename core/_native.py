@@ -98,6 +98,11 @@ def library():
         lib.di_kd_cells.argtypes = [_c_double_p, ctypes.c_int64, ctypes.c_int32, ctypes.c_int32,
                                     ctypes.POINTER(ctypes.c_int64), ctypes.c_char_p, ctypes.c_int32]
         lib.di_kd_cells.restype = ctypes.c_int32
+        _i64p = ctypes.POINTER(ctypes.c_int64)
+        lib.di_north_west.argtypes = [ctypes.c_int64, _i64p, _c_double_p, _c_double_p, ctypes.c_int64, _i64p,
+                                      _c_double_p, _c_double_p, ctypes.c_int64, _i64p, _i64p, _c_double_p, _i64p,
+                                      ctypes.c_char_p, ctypes.c_int32]
+        lib.di_north_west.restype = ctypes.c_int32
         _lib = lib
         return lib
 
@@ -199,3 +204,25 @@ def kd_cells(points, rounds):
     if code < 0:
         raise RuntimeError(f"native k-d cells failed: {err.value.decode('utf-8', 'replace')}")
     return labels
+
+
+def north_west(cell_a, key_a, mass_a, cell_b, key_b, mass_b, cells):
+    """The north-west corner rule in every cell at once (see di_north_west): pieces
+    (index into A, index into B, mass) as three arrays."""
+    lib = library()
+    i64 = ctypes.c_int64
+    ca, cb = np.ascontiguousarray(cell_a, np.int64), np.ascontiguousarray(cell_b, np.int64)
+    ka, kb = np.ascontiguousarray(key_a, np.float64), np.ascontiguousarray(key_b, np.float64)
+    ma, mb = np.ascontiguousarray(mass_a, np.float64), np.ascontiguousarray(mass_b, np.float64)
+    cap = ca.shape[0] + cb.shape[0]
+    out_a, out_b, out_m = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.float64)
+    count = ctypes.c_int64(0)
+    err = ctypes.create_string_buffer(512)
+    code = lib.di_north_west(ca.shape[0], _ptr(ca, i64), _ptr(ka, ctypes.c_double), _ptr(ma, ctypes.c_double),
+                             cb.shape[0], _ptr(cb, i64), _ptr(kb, ctypes.c_double), _ptr(mb, ctypes.c_double),
+                             int(cells), _ptr(out_a, i64), _ptr(out_b, i64), _ptr(out_m, ctypes.c_double),
+                             ctypes.byref(count), err, len(err))
+    if code < 0:
+        raise RuntimeError(f"native north-west rule failed: {err.value.decode('utf-8', 'replace')}")
+    k = count.value
+    return out_a[:k], out_b[:k], out_m[:k]

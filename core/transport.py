@@ -182,39 +182,6 @@ def _principal_axes(cell, pts, weight, cells):
     return axis
 
 
-def _north_west(cell_a, key_a, mass_a, cell_b, key_b, mass_b, cells):
-    """North-west corner rule in every cell at once: list A against list B, each in the
-    order of its key (1-D optimal for convex costs), B rescaled to A's total per cell.
-    Returns pieces (index into A, index into B, mass). The pieces of a cell form a
-    staircase, so they hold no cycle."""
-    tot = np.bincount(cell_a, weights=mass_a, minlength=cells)
-    tot_b = np.bincount(cell_b, weights=mass_b, minlength=cells)
-    mass_b = mass_b * (tot[cell_b] / np.where(tot_b[cell_b] > 0, tot_b[cell_b], 1.0))
-    ends = []
-    for cell, key, mass in ((cell_a, key_a, mass_a), (cell_b, key_b, mass_b)):
-        order = np.lexsort((key, cell))
-        c, m = cell[order], mass[order]
-        cum = np.cumsum(m)
-        first = np.r_[True, c[1:] != c[:-1]]
-        base = np.maximum.accumulate(np.where(first, cum - m, 0.0))
-        # Positions on one line: cell index + the fraction of its mass, so both lists end
-        # each cell exactly at cell + 1 and no piece straddles two cells.
-        frac = np.minimum((cum - base) / np.maximum(tot[c], 1e-300), 1.0)
-        last = np.r_[c[1:] != c[:-1], True]
-        frac[last] = 1.0
-        ends.append((order, c + frac))
-    (oa, ea), (ob, eb) = ends
-    bp = np.union1d(ea, eb)
-    piece_cell = np.ceil(bp).astype(np.intp) - 1          # a piece ending at bp lies in (c, c + 1]
-    lo = np.maximum(np.r_[-1.0, bp[:-1]], piece_cell)     # and starts no earlier than its cell
-    mid = 0.5 * (lo + bp)
-    ia = np.minimum(np.searchsorted(ea, mid), ea.size - 1)
-    ib = np.minimum(np.searchsorted(eb, mid), eb.size - 1)
-    mass = (bp - lo) * tot[np.clip(piece_cell, 0, cells - 1)]
-    keep = (mass > 0) & (piece_cell >= 0) & (piece_cell < cells)
-    return oa[ia[keep]], ob[ib[keep]], mass[keep]
-
-
 def _refine(x, a, lx, y, b, ly, coarse, emb_x, emb_y):
     """A feasible fine plan with forest support, near the coarse optimum: each source cell
     splits its sources' mass over its coarse arcs, and each target cell splits what arrives
@@ -226,13 +193,13 @@ def _refine(x, a, lx, y, b, ly, coarse, emb_x, emb_y):
     # Stage 1, per source cell: its sources against its coarse arcs, ordered along the axis
     # of the cells those arcs lead to.
     axis = _principal_axes(src, cy[tgt], mass, cells_x)
-    s_idx, arc, amount = _north_west(lx, (emb_x * axis[lx]).sum(1), a, src, (cy[tgt] * axis[src]).sum(1), mass,
+    s_idx, arc, amount = _native.north_west(lx, (emb_x * axis[lx]).sum(1), a, src, (cy[tgt] * axis[src]).sum(1), mass,
                                      cells_x)
     # Stage 2, per target cell: the pieces arriving there against its targets, ordered
     # along the axis of where the pieces come from.
     cell = tgt[arc]
     axis = _principal_axes(cell, emb_x[s_idx], amount, cells_y)
-    p_idx, t_idx, flow = _north_west(cell, (emb_x[s_idx] * axis[cell]).sum(1), amount, ly,
+    p_idx, t_idx, flow = _native.north_west(cell, (emb_x[s_idx] * axis[cell]).sum(1), amount, ly,
                                      (emb_y * axis[ly]).sum(1), b, cells_y)
     # Rounding can split one (source, target) pair into two pieces: one arc each.
     pair, where = np.unique(s_idx[p_idx].astype(np.int64) * y.shape[0] + t_idx, return_inverse=True)

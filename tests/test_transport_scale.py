@@ -8,7 +8,7 @@ import ot
 import pytest
 
 from conftest import random_masses
-from displacement_interpolation.core import transport as tr
+from displacement_interpolation.core import _native, transport as tr
 
 
 def pair_costs(x, y, metric="sqeuclidean", p=2, periods=None):
@@ -190,6 +190,68 @@ def _median_split_cells(pts, size):
     labels = np.empty(n, np.intp)
     labels[order] = np.unique(group, return_inverse=True)[1]
     return labels
+
+
+def _north_west_by_fractions(cell_a, key_a, mass_a, cell_b, key_b, mass_b, cells):
+    """The north-west corner rule in every cell at once, in numpy (the oracle): both lists
+    as positions cell + fraction of the cell's mass, pieces between the merged breakpoints."""
+    tot = np.bincount(cell_a, weights=mass_a, minlength=cells)
+    tot_b = np.bincount(cell_b, weights=mass_b, minlength=cells)
+    mass_b = mass_b * (tot[cell_b] / np.where(tot_b[cell_b] > 0, tot_b[cell_b], 1.0))
+    ends = []
+    for cell, key, mass in ((cell_a, key_a, mass_a), (cell_b, key_b, mass_b)):
+        order = np.lexsort((key, cell))
+        c, m = cell[order], mass[order]
+        cum = np.cumsum(m)
+        first = np.r_[True, c[1:] != c[:-1]]
+        base = np.maximum.accumulate(np.where(first, cum - m, 0.0))
+        # Positions on one line: cell index + the fraction of its mass, so both lists end
+        # each cell exactly at cell + 1 and no piece straddles two cells.
+        frac = np.minimum((cum - base) / np.maximum(tot[c], 1e-300), 1.0)
+        last = np.r_[c[1:] != c[:-1], True]
+        frac[last] = 1.0
+        ends.append((order, c + frac))
+    (oa, ea), (ob, eb) = ends
+    bp = np.union1d(ea, eb)
+    piece_cell = np.ceil(bp).astype(np.intp) - 1          # a piece ending at bp lies in (c, c + 1]
+    lo = np.maximum(np.r_[-1.0, bp[:-1]], piece_cell)     # and starts no earlier than its cell
+    mid = 0.5 * (lo + bp)
+    ia = np.minimum(np.searchsorted(ea, mid), ea.size - 1)
+    ib = np.minimum(np.searchsorted(eb, mid), eb.size - 1)
+    mass = (bp - lo) * tot[np.clip(piece_cell, 0, cells - 1)]
+    keep = (mass > 0) & (piece_cell >= 0) & (piece_cell < cells)
+    return oa[ia[keep]], ob[ib[keep]], mass[keep]
+
+
+@pytest.mark.parametrize("ties", [False, True])
+def test_north_west_rule_in_cells_matches_the_fraction_form(ties, rng):
+    """The native rule's plan equals the numpy rule's (pieces summed per pair) to rounding,
+    keeps A's masses and B's rescaled ones, and each cell's pieces form a staircase."""
+    cells, na, nb = 300, 2000, 1500
+    cell_a, cell_b = rng.integers(0, cells, na), rng.integers(0, cells, nb)
+    cell_b[:cells] = np.arange(cells)  # every cell has both sides
+    cell_a[:cells] = np.arange(cells)
+    key_a, key_b = rng.random(na), rng.random(nb)
+    if ties:
+        key_a, key_b = np.round(key_a * 4), np.round(key_b * 4)
+    mass_a, mass_b = rng.random(na) + 0.01, rng.random(nb) * 3 + 0.01
+    ia, ib, m = _native.north_west(cell_a, key_a, mass_a, cell_b, key_b, mass_b, cells)
+    ja, jb, w = _north_west_by_fractions(cell_a, key_a, mass_a, cell_b, key_b, mass_b, cells)
+    plan, oracle = np.zeros((na, nb)), np.zeros((na, nb))
+    np.add.at(plan, (ia, ib), m)
+    np.add.at(oracle, (ja, jb), w)
+    assert np.abs(plan - oracle).max() <= 1e-12 * mass_a.sum()
+    assert (m > 0).all() and (cell_a[ia] == cell_b[ib]).all()
+    np.testing.assert_allclose(plan.sum(1), mass_a, rtol=1e-12)
+    tot_a, tot_b = np.bincount(cell_a, mass_a, cells), np.bincount(cell_b, mass_b, cells)
+    np.testing.assert_allclose(plan.sum(0), mass_b * tot_a[cell_b] / tot_b[cell_b], rtol=1e-12)
+    # A staircase: within a cell, the pieces in A's order never step back in B's order.
+    rank_a = np.empty(na, np.intp)
+    rank_a[np.lexsort((key_a, cell_a))] = np.arange(na)
+    rank_b = np.empty(nb, np.intp)
+    rank_b[np.lexsort((key_b, cell_b))] = np.arange(nb)
+    order = np.lexsort((rank_b[ib], rank_a[ia]))
+    assert (np.diff(rank_b[ib][order])[np.diff(cell_a[ia][order]) == 0] >= 0).all()
 
 
 @pytest.mark.parametrize("kind", ["random", "lattice", "coincident", "3d"])

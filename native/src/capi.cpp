@@ -6,6 +6,7 @@
 
 #include "costs.hpp"
 #include "gauss.hpp"
+#include "multiscale.hpp"
 #include "network_simplex.hpp"
 
 #include "capi.h"
@@ -173,6 +174,29 @@ int32_t di_kd_cells(const double* points, int64_t count, int32_t dim, int32_t ro
     return -1;
   } catch (const std::bad_alloc&) {
     copy_message(error, error_size, "out of memory in the k-d cells");
+    return -2;
+  } catch (const std::exception& e) {
+    copy_message(error, error_size, e.what());
+  }
+  return -3;
+}
+
+int32_t di_north_west(int64_t na, const int64_t* cell_a, const double* key_a, const double* mass_a, int64_t nb,
+                      const int64_t* cell_b, const double* key_b, const double* mass_b, int64_t cells, int64_t* out_a,
+                      int64_t* out_b, double* out_mass, int64_t* count, char* error, int32_t error_size) {
+  try {
+    if (na < 0 || nb < 0 || cells < 0) throw di::InputError("north-west rule: negative sizes");
+    for (int64_t i = 0; i < na; ++i)
+      if (cell_a[i] < 0 || cell_a[i] >= cells) throw di::InputError("north-west rule: a cell index of list A is out of range");
+    for (int64_t j = 0; j < nb; ++j)
+      if (cell_b[j] < 0 || cell_b[j] >= cells) throw di::InputError("north-west rule: a cell index of list B is out of range");
+    *count = di::north_west_cells(na, cell_a, key_a, mass_a, nb, cell_b, key_b, mass_b, cells, out_a, out_b, out_mass);
+    return 0;
+  } catch (const di::InputError& e) {
+    copy_message(error, error_size, e.what());
+    return -1;
+  } catch (const std::bad_alloc&) {
+    copy_message(error, error_size, "out of memory in the north-west rule");
     return -2;
   } catch (const std::exception& e) {
     copy_message(error, error_size, e.what());

@@ -90,7 +90,8 @@ struct di_gauss_request {
   int32_t threads;          /* 0: all hardware threads */
 };
 
-/* 6 for this layout of di_request/di_result/di_gauss_request and di_kd_cells; callers check it first. */
+/* 6 for this layout of di_request/di_result/di_gauss_request, di_kd_cells and di_north_west;
+ * callers check it first. */
 DI_API int32_t di_abi_version(void);
 
 /* A control block for one solve at a time: cancel flag and progress counters, safe to use
@@ -117,6 +118,16 @@ DI_API int32_t di_gaussian_sum(const struct di_gauss_request* request, double* o
  * DI_INPUT_ERROR / DI_OUT_OF_MEMORY with a message in `error`. */
 DI_API int32_t di_kd_cells(const double* points, int64_t count, int32_t dim, int32_t rounds, int64_t* labels,
                            char* error, int32_t error_size);
+
+/* The north-west corner rule in every cell at once (the refinement of a coarse plan): per
+ * cell, list A (na entries: cell, key, mass) against list B (nb entries), each ordered by
+ * key, B's masses rescaled to A's total in the cell. Writes up to na + nb pieces (index into
+ * A, index into B, mass > 0) and their number into *count. Cells in [0, cells). 0, or
+ * DI_INPUT_ERROR / DI_OUT_OF_MEMORY with a message in `error`. */
+DI_API int32_t di_north_west(int64_t na, const int64_t* cell_a, const double* key_a, const double* mass_a,
+                             int64_t nb, const int64_t* cell_b, const double* key_b, const double* mass_b,
+                             int64_t cells, int64_t* out_a, int64_t* out_b, double* out_mass, int64_t* count,
+                             char* error, int32_t error_size);
 
 #ifdef __cplusplus
 }

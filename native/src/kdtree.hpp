@@ -192,39 +192,4 @@ class KdTree {
   std::vector<double> lo_, hi_, least_, plane_, moments_;
 };
 
-// The k-d cells of a multiscale level: `rounds` times, every cell is split at its median
-// along its widest extent, its lower half taking floor(count / 2) points; points tied on
-// that coordinate keep their order from the rounds before (a stable sort), so lattice
-// rows stay together. labels[k] is the cell of point k, cells numbered in their order
-// along the splits.
-inline void kd_cell_labels(const double* pts, int64_t count, int dim, int rounds, int64_t* labels) {
-  std::vector<int64_t> order(static_cast<size_t>(count)), bounds{0, count}, next;
-  std::iota(order.begin(), order.end(), int64_t(0));
-  std::vector<double> lo(dim), hi(dim);
-  for (int r = 0; r < rounds; ++r) {
-    next.assign(1, 0);
-    for (size_t c = 0; c + 1 < bounds.size(); ++c) {
-      const int64_t b = bounds[c], e = bounds[c + 1];
-      std::fill(lo.begin(), lo.end(), std::numeric_limits<double>::infinity());
-      std::fill(hi.begin(), hi.end(), -std::numeric_limits<double>::infinity());
-      for (int64_t k = b; k < e; ++k)
-        for (int d = 0; d < dim; ++d) {
-          const double v = pts[order[k] * dim + d];
-          lo[d] = std::min(lo[d], v), hi[d] = std::max(hi[d], v);
-        }
-      int widest = 0;
-      for (int d = 1; d < dim; ++d)
-        if (hi[d] - lo[d] > hi[widest] - lo[widest]) widest = d;
-      std::stable_sort(order.begin() + b, order.begin() + e,
-                       [&](int64_t u, int64_t v) { return pts[u * dim + widest] < pts[v * dim + widest]; });
-      const int64_t mid = b + (e - b) / 2;
-      if (mid > b) next.push_back(mid);
-      next.push_back(e);
-    }
-    bounds.swap(next);
-  }
-  for (size_t c = 0; c + 1 < bounds.size(); ++c)
-    for (int64_t k = bounds[c]; k < bounds[c + 1]; ++k) labels[order[k]] = static_cast<int64_t>(c);
-}
-
 }  // namespace di

@@ -1,0 +1,99 @@
+// The multiscale start's two steps over whole levels (core/transport.py drives them): the
+// k-d cells that cluster a level, and the north-west corner rule in every cell at once,
+// which refines a coarse plan to the points. numpy did both in ~0.1 s of a 1 s solve.
+#pragma once
+
+#include <algorithm>
+#include <cstdint>
+#include <limits>
+#include <numeric>
+#include <utility>
+#include <vector>
+
+namespace di {
+
+// `rounds` times, every cell is split at its median along its widest extent, its lower
+// half taking floor(count / 2) points; points tied on that coordinate keep their order
+// from the rounds before (a stable sort), so lattice rows stay together. labels[k] is the
+// cell of point k, cells numbered in their order along the splits.
+inline void kd_cell_labels(const double* pts, int64_t count, int dim, int rounds, int64_t* labels) {
+  std::vector<int64_t> order(static_cast<size_t>(count)), bounds{0, count}, next;
+  std::iota(order.begin(), order.end(), int64_t(0));
+  std::vector<std::pair<double, int64_t>> keyed;  // (coordinate, point) of one cell, sorted contiguously
+  std::vector<double> lo(dim), hi(dim);
+  for (int r = 0; r < rounds; ++r) {
+    next.assign(1, 0);
+    for (size_t c = 0; c + 1 < bounds.size(); ++c) {
+      const int64_t b = bounds[c], e = bounds[c + 1];
+      std::fill(lo.begin(), lo.end(), std::numeric_limits<double>::infinity());
+      std::fill(hi.begin(), hi.end(), -std::numeric_limits<double>::infinity());
+      for (int64_t k = b; k < e; ++k)
+        for (int d = 0; d < dim; ++d) {
+          const double v = pts[order[k] * dim + d];
+          lo[d] = std::min(lo[d], v), hi[d] = std::max(hi[d], v);
+        }
+      int widest = 0;
+      for (int d = 1; d < dim; ++d)
+        if (hi[d] - lo[d] > hi[widest] - lo[widest]) widest = d;
+      keyed.resize(static_cast<size_t>(e - b));
+      for (int64_t k = b; k < e; ++k) keyed[k - b] = {pts[order[k] * dim + widest], order[k]};
+      std::stable_sort(keyed.begin(), keyed.end(), [](const auto& u, const auto& v) { return u.first < v.first; });
+      for (int64_t k = b; k < e; ++k) order[k] = keyed[k - b].second;
+      const int64_t mid = b + (e - b) / 2;
+      if (mid > b) next.push_back(mid);
+      next.push_back(e);
+    }
+    bounds.swap(next);
+  }
+  for (size_t c = 0; c + 1 < bounds.size(); ++c)
+    for (int64_t k = bounds[c]; k < bounds[c + 1]; ++k) labels[order[k]] = static_cast<int64_t>(c);
+}
+
+// The north-west corner rule in every cell at once: within each cell, list A against list
+// B, each in the order of its key (1-D optimal for convex costs), B's masses rescaled to
+// A's total in the cell. Writes pieces (index into A, index into B, mass), at most
+// na + nb of them, and returns their number. The pieces of a cell form a staircase, so
+// they hold no cycle; each list's last entry in a cell takes what rounding leaves.
+inline int64_t north_west_cells(int64_t na, const int64_t* cell_a, const double* key_a, const double* mass_a,
+                                int64_t nb, const int64_t* cell_b, const double* key_b, const double* mass_b,
+                                int64_t cells, int64_t* out_a, int64_t* out_b, double* out_mass) {
+  std::vector<double> tot_a(static_cast<size_t>(cells), 0.0), tot_b(static_cast<size_t>(cells), 0.0);
+  for (int64_t i = 0; i < na; ++i) tot_a[cell_a[i]] += mass_a[i];
+  for (int64_t j = 0; j < nb; ++j) tot_b[cell_b[j]] += mass_b[j];
+  auto sorted = [](int64_t n, const int64_t* cell, const double* key) {
+    std::vector<int64_t> order(static_cast<size_t>(n));
+    std::iota(order.begin(), order.end(), int64_t(0));
+    std::stable_sort(order.begin(), order.end(), [&](int64_t u, int64_t v) {
+      return cell[u] < cell[v] || (cell[u] == cell[v] && key[u] < key[v]);
+    });
+    return order;
+  };
+  const std::vector<int64_t> oa = sorted(na, cell_a, key_a), ob = sorted(nb, cell_b, key_b);
+  int64_t pieces = 0, p = 0, q = 0;
+  while (p < na && q < nb) {
+    const int64_t c = std::min(cell_a[oa[p]], cell_b[ob[q]]);
+    if (cell_a[oa[p]] != cell_b[ob[q]]) {  // a cell with one side only: nothing to pair
+      while (p < na && cell_a[oa[p]] == c) ++p;
+      while (q < nb && cell_b[ob[q]] == c) ++q;
+      continue;
+    }
+    const double scale = tot_b[c] > 0 ? tot_a[c] / tot_b[c] : 0.0;
+    double ra = mass_a[oa[p]], rb = mass_b[ob[q]] * scale;
+    for (;;) {
+      const bool last_a = p + 1 == na || cell_a[oa[p + 1]] != c, last_b = q + 1 == nb || cell_b[ob[q + 1]] != c;
+      const double piece = last_a && last_b ? std::max(ra, rb) : last_a ? rb : last_b ? ra : std::min(ra, rb);
+      if (piece > 0) out_a[pieces] = oa[p], out_b[pieces] = ob[q], out_mass[pieces] = piece, ++pieces;
+      if (last_a && last_b) {
+        ++p, ++q;
+        break;
+      }
+      const bool next_a = !last_a && (last_b || ra <= rb), next_b = !last_b && (last_a || rb <= ra);
+      ra -= piece, rb -= piece;
+      if (next_a) ra = mass_a[oa[++p]];
+      if (next_b) rb = mass_b[ob[++q]] * scale;
+    }
+  }
+  return pieces;
+}
+
+}  // namespace di
