@@ -193,14 +193,14 @@ def _refine(x, a, lx, y, b, ly, coarse, emb_x, emb_y):
     # Stage 1, per source cell: its sources against its coarse arcs, ordered along the axis
     # of the cells those arcs lead to.
     axis = _principal_axes(src, cy[tgt], mass, cells_x)
-    s_idx, arc, amount = _native.north_west(lx, (emb_x * axis[lx]).sum(1), a, src, (cy[tgt] * axis[src]).sum(1), mass,
-                                     cells_x)
+    s_idx, arc, amount = _native.north_west(lx, (emb_x * axis[lx]).sum(1), a, src, (cy[tgt] * axis[src]).sum(1),
+                                            mass, cells_x)
     # Stage 2, per target cell: the pieces arriving there against its targets, ordered
     # along the axis of where the pieces come from.
     cell = tgt[arc]
     axis = _principal_axes(cell, emb_x[s_idx], amount, cells_y)
     p_idx, t_idx, flow = _native.north_west(cell, (emb_x[s_idx] * axis[cell]).sum(1), amount, ly,
-                                     (emb_y * axis[ly]).sum(1), b, cells_y)
+                                            (emb_y * axis[ly]).sum(1), b, cells_y)
     # Rounding can split one (source, target) pair into two pieces: one arc each.
     pair, where = np.unique(s_idx[p_idx].astype(np.int64) * y.shape[0] + t_idx, return_inverse=True)
     return pair // y.shape[0], pair % y.shape[0], np.bincount(where, weights=flow)
