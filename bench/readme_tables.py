@@ -116,9 +116,13 @@ def dotmark_table():
             alt = " / ".join(sec(x["ours_1t"]["min"]) for x in o if x)
             per_class.append(f"{kind} {times}" + (f" ({alt})" if alt else ""))
         worst = max(extra, key=lambda r: r["ours_1t"]["min"])
+        alt_rows = [x for x in (other.get((r["class"], size, r["seed"])) for r in extra) if x]
+        alt_worst = max(alt_rows, key=lambda r: r["ours_1t"]["min"]) if alt_rows else None
         extra_text = (f"\n\nMore pairs per class at {size}² (seeds {', '.join(map(str, seeds))}; ours, 1 thread, s; "
                       f"3.13 in brackets): " + "; ".join(per_class) +
-                      f". Slowest: {worst['class']} seed {worst['seed']}, {sec(worst['ours_1t']['min'])} s.")
+                      f". Slowest: {worst['class']} seed {worst['seed']}, {sec(worst['ours_1t']['min'])} s" +
+                      (f" (3.13: {alt_worst['class']} seed {alt_worst['seed']}, {sec(alt_worst['ours_1t']['min'])} s)"
+                       if alt_worst else "") + ".")
     runs = max(r["ours_1t"]["runs"] for r in data["rows"] if r["size"] <= 128)
     return "\n".join(lines) + f"\n\nFrom {provenance(data, 'dotmark-py311.json')}; ours the min of {runs} runs up to 128², one run at 256²; POT one run" + \
         (". Certificate failures: " + "; ".join(failures) if failures else ", every certificate checked.") + \
