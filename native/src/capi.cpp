@@ -3,6 +3,7 @@
 #include <cstring>
 #include <exception>
 #include <new>
+#include <string>
 
 #include "costs.hpp"
 #include "gauss.hpp"
@@ -30,6 +31,28 @@ void copy_message(char* buffer, int32_t size, const char* msg) {
 }
 
 void set_error(di_result* out, const char* msg) { copy_message(out->error, out->error_size, msg); }
+
+// The helpers' entry points: 0, or -1 (bad input), -2 (out of memory), -3 (a bug) with the
+// message in `error`.
+template <class Body>
+int32_t guarded(const char* what, char* error, int32_t error_size, Body body) {
+  try {
+    body();
+    return 0;
+  } catch (const di::InputError& e) {
+    copy_message(error, error_size, e.what());
+    return -1;
+  } catch (const std::invalid_argument& e) {
+    copy_message(error, error_size, e.what());
+    return -1;
+  } catch (const std::bad_alloc&) {
+    copy_message(error, error_size, (std::string("out of memory in ") + what).c_str());
+    return -2;
+  } catch (const std::exception& e) {
+    copy_message(error, error_size, e.what());
+  }
+  return -3;
+}
 
 template <class Cost, class Make>
 int32_t run(Make make, const di_request* rq, di_result* out, di::Control* ctl) {
@@ -138,7 +161,7 @@ int32_t di_solve(const di_request* rq, di_result* out, void* control) {
 }
 
 int32_t di_gaussian_sum(const di_gauss_request* rq, double* out, char* error, int32_t error_size) {
-  try {
+  return guarded("the gaussian sum", error, error_size, [&] {
     if (rq->kernels < 0 || rq->points < 0 || !(rq->cutoff > 0) || (rq->metric != DI_EUCLIDEAN && rq->metric != DI_SPHERE))
       throw di::InputError("gaussian sum: bad sizes, cutoff or metric");
     for (int64_t i = 0; i < rq->kernels; ++i)
@@ -147,59 +170,26 @@ int32_t di_gaussian_sum(const di_gauss_request* rq, double* out, char* error, in
     di::GaussRequest g{rq->dim, rq->metric == DI_SPHERE, rq->kernels, rq->points, rq->centers, rq->sigma,
                        rq->weight, rq->query, rq->cutoff, rq->threads};
     di::gaussian_sum(g, out);
-    return 0;
-  } catch (const di::InputError& e) {
-    copy_message(error, error_size, e.what());
-    return -1;
-  } catch (const std::invalid_argument& e) {
-    copy_message(error, error_size, e.what());
-    return -1;
-  } catch (const std::bad_alloc&) {
-    copy_message(error, error_size, "out of memory in the gaussian sum");
-    return -2;
-  } catch (const std::exception& e) {
-    copy_message(error, error_size, e.what());
-  }
-  return -3;
+  });
 }
 
 int32_t di_kd_cells(const double* points, int64_t count, int32_t dim, int32_t rounds, int64_t* labels, char* error,
                     int32_t error_size) {
-  try {
+  return guarded("the k-d cells", error, error_size, [&] {
     if (count < 0 || dim < 1 || rounds < 0 || rounds > 62) throw di::InputError("k-d cells: bad count, dimension or rounds");
     di::kd_cell_labels(points, count, dim, rounds, labels);
-    return 0;
-  } catch (const di::InputError& e) {
-    copy_message(error, error_size, e.what());
-    return -1;
-  } catch (const std::bad_alloc&) {
-    copy_message(error, error_size, "out of memory in the k-d cells");
-    return -2;
-  } catch (const std::exception& e) {
-    copy_message(error, error_size, e.what());
-  }
-  return -3;
+  });
 }
 
 int32_t di_north_west(int64_t na, const int64_t* cell_a, const double* key_a, const double* mass_a, int64_t nb,
                       const int64_t* cell_b, const double* key_b, const double* mass_b, int64_t cells, int64_t* out_a,
                       int64_t* out_b, double* out_mass, int64_t* count, char* error, int32_t error_size) {
-  try {
+  return guarded("the north-west rule", error, error_size, [&] {
     if (na < 0 || nb < 0 || cells < 0) throw di::InputError("north-west rule: negative sizes");
     for (int64_t i = 0; i < na; ++i)
       if (cell_a[i] < 0 || cell_a[i] >= cells) throw di::InputError("north-west rule: a cell index of list A is out of range");
     for (int64_t j = 0; j < nb; ++j)
       if (cell_b[j] < 0 || cell_b[j] >= cells) throw di::InputError("north-west rule: a cell index of list B is out of range");
     *count = di::north_west_cells(na, cell_a, key_a, mass_a, nb, cell_b, key_b, mass_b, cells, out_a, out_b, out_mass);
-    return 0;
-  } catch (const di::InputError& e) {
-    copy_message(error, error_size, e.what());
-    return -1;
-  } catch (const std::bad_alloc&) {
-    copy_message(error, error_size, "out of memory in the north-west rule");
-    return -2;
-  } catch (const std::exception& e) {
-    copy_message(error, error_size, e.what());
-  }
-  return -3;
+  });
 }
