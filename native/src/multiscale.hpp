@@ -1,6 +1,6 @@
 // The multiscale start's two steps over whole levels (core/transport.py drives them): the
 // k-d cells that cluster a level, and the north-west corner rule in every cell at once,
-// which refines a coarse plan to the points (in numpy both took ~75 ms of a 1 s 128^2 solve).
+// which refines a coarse plan to the points (numpy took ~75 ms of a 1 s 128^2 solve for both).
 #pragma once
 
 #include <algorithm>
@@ -15,7 +15,8 @@ namespace di {
 // `rounds` times, every cell is split at its median along its widest extent, its lower
 // half taking floor(count / 2) points; points tied on that coordinate keep their order
 // from the rounds before (a stable sort), so lattice rows stay together. labels[k] is the
-// cell of point k, cells numbered in their order along the splits.
+// cell of point k, cells numbered in their order along the splits. (Not KdTree::build:
+// its nth_element splits order ties arbitrarily and stop at a leaf size, not a round.)
 inline void kd_cell_labels(const double* pts, int64_t count, int dim, int rounds, int64_t* labels) {
   std::vector<int64_t> order(static_cast<size_t>(count)), bounds{0, count}, next;
   std::iota(order.begin(), order.end(), int64_t(0));
