@@ -57,3 +57,26 @@ def test_long_tails_certified(seed):
     res = tr.solve(a, b, pts, pts)
     assert res.rounds >= 8
     chunked_certificate(res, pts, pts, a, b, rtol=1e-12)
+
+
+@pytest.mark.parametrize("metric", ["torus", "sphere", "euclidean"])
+def test_late_passes_on_every_geometry_certified(metric):
+    # A CauchyDensity pair on the torus, the sphere and under |x - y|: solves that end in
+    # several light passes, where the arcs of the sources that have not moved are found
+    # from the targets whose potentials fell (a search over the sources' tree with the
+    # cost's own bounds). Its last pass is the certificate: it must hold over all pairs.
+    pts, a, b = dotmark.problem("CauchyDensity", 48, 1)
+    pts = pts / pts.max()
+    kw = {"metric": metric}
+    if metric == "torus":
+        kw["periods"] = np.array([1.0, 1.0])
+    elif metric == "sphere":
+        theta, phi = 0.05 + 0.9 * np.pi * pts[:, 0], 2 * np.pi * pts[:, 1]
+        pts = np.c_[np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)]
+    else:
+        kw["p"] = 1.0
+    res = tr.solve(a, b, pts, pts, **kw)
+    assert res.rounds >= 4
+    chunked_certificate(res, pts, pts, a, b, rtol=1e-12, **kw)
+    pot = ot.emd2(a, b, tr.cost_matrix(pts, pts, **kw), numItermax=10**9)
+    assert abs(res.cost - pot) <= 1e-9 * pot

@@ -154,7 +154,8 @@ template <class Cost>
 class TransportSimplex {
  public:
   // `tree`, when given, is a k-d tree over the targets' embedded points whose positions
-  // are the target indices (targets renumbered in tree order).
+  // are the target indices (targets renumbered in tree order); `source_tree` the same over
+  // the sources (needed with `tree`).
   // `warm` (optional): arcs (active source, active target) of a feasible forest, with
   // their masses in the units of `supply`/`demand` (not rounded yet).
   struct WarmArc {
@@ -163,8 +164,10 @@ class TransportSimplex {
   };
   TransportSimplex(const Cost& cost, int32_t ns, int32_t mt, std::vector<int64_t> supply,
                    std::vector<int64_t> demand, const Options& opt, Control* ctl, KdTree* tree = nullptr,
-                   std::vector<double> guide = {}, const std::vector<WarmArc>& warm = {})
-      : c_(cost), ns_(ns), mt_(mt), root_(ns + mt), opt_(opt), ctl_(ctl), tree_(tree), guide_(std::move(guide)) {
+                   KdTree* source_tree = nullptr, std::vector<double> guide = {},
+                   const std::vector<WarmArc>& warm = {})
+      : c_(cost), ns_(ns), mt_(mt), root_(ns + mt), opt_(opt), ctl_(ctl), tree_(tree), source_tree_(source_tree),
+        guide_(std::move(guide)) {
     threads_ = opt.threads > 0 ? opt.threads : std::max(1u, std::thread::hardware_concurrency());
     cost_scale_ = std::max(c_.upper_bound(), std::numeric_limits<double>::min());
     if (!std::isfinite(cost_scale_)) throw InputError("costs must be finite");
@@ -237,6 +240,7 @@ class TransportSimplex {
   Options opt_;
   Control* ctl_;
   KdTree* tree_;
+  KdTree* source_tree_;
   std::vector<double> guide_;  // optional target heights that choose the static candidates
   int threads_ = 1;
   double cost_scale_ = 1.0, big_m_ = 3.0, tol_ = 0.0;
@@ -304,6 +308,9 @@ class TransportSimplex {
   std::vector<double> pass_pi_;         // the potentials at the last pass
   std::vector<double> least_rise_;      // per k-d node, its targets' least rise since then
   std::vector<double> settle_err_;      // per source (infinite: it violated, or no pass yet)
+  std::vector<char> settled_;           // per source: unmoved since the last pass, bound small
+  std::vector<int32_t> fallen_;         // the targets whose potentials fell since then
+  std::vector<double> source_heights_;  // -pi_s, for the search from the fallen targets
 
   bool out_of_time() const {
     if (opt_.max_seconds <= 0) return false;
@@ -906,10 +913,14 @@ class TransportSimplex {
     const double* piv = pi_.data() + ns_;
     const double* magv = mag_.data() + ns_;
     const bool skip_moved = light && set_least_rise();
-    constexpr double u = std::numeric_limits<double>::epsilon() / 2;  // unit roundoff
     settle_err_.resize(ns_, std::numeric_limits<double>::infinity());
+    // Late in a solve most sources have not moved since the last pass, and only the few
+    // targets whose potentials fell can have gained a violating arc from them: those
+    // arcs are then found from the fallen targets (search_settled) rather than from every
+    // source.
+    const bool from_targets = skip_moved && settle_unmoved_sources();
     std::atomic<bool> cancelled{false};
-    std::vector<std::vector<int32_t>> bad_sources(threads_);
+    std::vector<std::vector<int32_t>> bad_sources(threads_ + 1);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
       TopK by_reduced(kd), least(1);
       std::vector<std::pair<int32_t, double>> stack;
@@ -918,13 +929,14 @@ class TransportSimplex {
           cancelled = true;
           return;
         }
+        if (from_targets && settled_[i]) continue;
         const double* xq = c_.source_points() + static_cast<size_t>(i) * tree_->dim();
         const size_t base = static_cast<size_t>(i) * k;
         const double pu = pi_[i], mu = mag_[i];
         // Skipped arcs stay above -(carried bound) >= -(tol - 4u) mu: never a violation.
         const double rise = skip_moved ? pu - pass_pi_[i] : 0.0;
-        const double carried = settle_err_[i] + 2.01 * u * std::fabs(rise);
-        const double* rise_p = skip_moved && carried <= (tol_ - 4 * u) * mu ? &rise : nullptr;
+        const double carried = carried_err(i, rise);
+        const double* rise_p = skip_moved && carried <= (tol_ - 4 * kUnit) * mu ? &rise : nullptr;
         TopK& found = light ? least : by_reduced;
         found.clear();
         // Its tree arc to its parent has the key pu (reduced cost 0): offered first, it
@@ -946,28 +958,143 @@ class TransportSimplex {
         // past them could still violate, so look at every arc with a key below pu.
         if (violator < 0 && found.size == found.k && found.threshold() < pu)
           violator = any_violation_below(i, xq, pu, mu, stack, piv, magv, violator_cost);
-        const bool bad = violator >= 0;
         double least_key = std::numeric_limits<double>::infinity();
         for (int q = 0; q < found.size; ++q) least_key = std::min(least_key, found.key[q]);
-        double err = std::isfinite(least_key) ? std::max(0.0, pu - least_key) + 2 * u * (std::fabs(least_key) + mu) : 0.0;
-        if (rise_p) err = std::max(err, carried);
-        settle_err_[i] = bad ? std::numeric_limits<double>::infinity() : err;
-        if (light && bad) {
-          by_reduced.clear();
-          search_least(i, xq, by_reduced, stack, piv);
+        settle(i, least_key, violator >= 0, rise_p ? carried : 0.0);
+        if (violator >= 0) {
+          if (light) by_reduced.clear(), search_least(i, xq, by_reduced, stack, piv);
+          keep_list(i, by_reduced, violator, violator_cost), bad_sources[t].push_back(i);
+        } else if (!light) {
+          by_reduced.write(&cand_j_[base + ks], &cand_c_[base + ks]);
         }
-        if (!light || bad) by_reduced.write(&cand_j_[base + ks], &cand_c_[base + ks]);
-        if (bad) keep_violator(i, base + ks, violator, violator_cost), bad_sources[t].push_back(i);
       }
     });
     if (cancelled) return -1;
+    if (from_targets && !search_settled(bad_sources.back())) return -1;
     const int64_t violating = gather_violators(bad_sources);
+    if (from_targets) std::sort(violators_.begin(), violators_.end());  // in source order, as a plain pass
     // The reverse index is brought up to date from the rewritten lists, or rebuilt once
     // more lists changed than a rebuild reads.
     if (!light || rewritten_.size() + violators_.size() > static_cast<size_t>(ns_)) listers_stale_ = true;
     if (listers_stale_) rewritten_.clear();
     else rewritten_.insert(rewritten_.end(), violators_.begin(), violators_.end());
     return violating;
+  }
+  static constexpr double kUnit = std::numeric_limits<double>::epsilon() / 2;  // unit roundoff
+  // Source i's bound from the last pass carried over its rise since then.
+  double carried_err(int32_t i, double rise) const { return settle_err_[i] + 2.01 * kUnit * std::fabs(rise); }
+  // Source i's bound after a pass whose least key over the arcs it looked at was
+  // `least_key`, the arcs it skipped carrying `carried`.
+  void settle(int32_t i, double least_key, bool violating, double carried) {
+    const double pu = pi_[i], mu = mag_[i];
+    double err = std::isfinite(least_key) ? std::max(0.0, pu - least_key) + 2 * kUnit * (std::fabs(least_key) + mu) : 0.0;
+    settle_err_[i] = violating ? std::numeric_limits<double>::infinity() : std::max(err, carried);
+  }
+  // A violating source's dynamic list: its least reduced costs, and the violating arc.
+  void keep_list(int32_t i, const TopK& by_reduced, int32_t violator, double violator_cost) {
+    const size_t at = static_cast<size_t>(i) * per_source_ + static_cast<size_t>(static_candidates());
+    by_reduced.write(&cand_j_[at], &cand_c_[at]);
+    keep_violator(i, at, violator, violator_cost);
+  }
+
+  // Marks the sources whose potentials have not moved since the last pass and whose bound
+  // lets their arcs be skipped (settled_), and the targets that fell (fallen_); true when
+  // searching from those targets is the cheaper way, and then every settled source's
+  // bound is brought forward (arcs to a target that did not fall are no worse than at the
+  // last pass; search_settled looks at the others).
+  bool settle_unmoved_sources() {
+    fallen_.clear();
+    for (int32_t j = 0; j < mt_; ++j)
+      if (pi_[ns_ + j] < pass_pi_[ns_ + j]) fallen_.push_back(j);
+    settled_.assign(ns_, 0);
+    int32_t settled = 0;
+    for (int32_t i = 0; i < ns_; ++i) {
+      const double mu = mag_[i];
+      if (pi_[i] == pass_pi_[i] && carried_err(i, 0.0) <= (tol_ - 4 * kUnit) * mu) settled_[i] = 1, ++settled;
+    }
+    // A search from a target costs about what one from a source does.
+    if (settled < 2 * static_cast<int64_t>(fallen_.size())) return false;
+    source_heights_.resize(ns_);
+    for (int32_t i = 0; i < ns_; ++i) {
+      source_heights_[i] = -pi_[i];
+      // Not looked at again unless an arc to a fallen target has a key below pu.
+      if (settled_[i]) settle(i, pi_[i], false, carried_err(i, 0.0));
+    }
+    source_tree_->set_heights(source_heights_.data(), c_.uses_planes() ? c_.source_points() : nullptr);
+    return true;
+  }
+
+  // For every fallen target, the arcs from settled sources with a key c + pi_t below the
+  // source's potential (a negative reduced cost, as the sources' own search tests it),
+  // found by branch and bound over the source tree with heights -pi_s; then per source
+  // with such arcs the same settling and violation test as its own search. Violating
+  // sources go to `bad` (in source order); false when cancelled.
+  bool search_settled(std::vector<int32_t>& bad) {
+    struct Hit {
+      int32_t i, j;
+      double c, key;
+    };
+    double largest = 0.0;
+    for (int32_t i = 0; i < ns_; ++i) largest = std::max(largest, std::fabs(pi_[i]));
+    const double* piv = pi_.data() + ns_;
+    const int32_t count = static_cast<int32_t>(fallen_.size());
+    std::vector<std::vector<Hit>> hits(threads_);
+    std::atomic<bool> cancelled{false};
+    parallel_rows(count, threads_, [&](int32_t lo, int32_t hi, int t) {
+      std::vector<int32_t> stack;
+      for (int32_t f = lo; f < hi; ++f) {
+        if (((f - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
+          cancelled = true;
+          return;
+        }
+        const int32_t j = fallen_[f];
+        const double* yq = c_.target_points() + static_cast<size_t>(j) * tree_->dim();
+        const double pv = piv[j];
+        stack.assign(1, 0);
+        while (!stack.empty()) {
+          const int32_t node = stack.back();
+          stack.pop_back();
+          // The bound is below c - pi_s for every source inside; the slack covers the
+          // rounding of key < pi_s against it.
+          const double bound = node_bound(*source_tree_, yq, node);
+          if (bound + pv >= 8 * kUnit * (largest + std::fabs(pv) + std::fabs(bound))) continue;
+          const int32_t ch = source_tree_->child(node);
+          if (ch >= 0) {
+            stack.push_back(ch), stack.push_back(ch + 1);
+            continue;
+          }
+          for (int32_t i = source_tree_->begin(node), e = source_tree_->end(node); i < e; ++i) {
+            if (!settled_[i]) continue;
+            const double c = c_(i, j);
+            if (c + pv < pi_[i]) hits[t].push_back({i, j, c, c + pv});
+          }
+        }
+      }
+    });
+    if (cancelled) return false;
+    std::vector<Hit> all;
+    for (const auto& part : hits) all.insert(all.end(), part.begin(), part.end());
+    std::sort(all.begin(), all.end(), [](const Hit& x, const Hit& y) {
+      return x.i != y.i ? x.i < y.i : (x.key != y.key ? x.key < y.key : x.j < y.j);
+    });
+    TopK by_reduced(dynamic_candidates());
+    std::vector<std::pair<int32_t, double>> stack;
+    for (size_t h = 0; h < all.size();) {
+      const int32_t i = all[h].i;
+      const double pu = pi_[i], mu = mag_[i];
+      int32_t violator = -1;
+      double violator_cost = 0.0;
+      const double least_key = all[h].key;  // sorted by key within a source
+      for (; h < all.size() && all[h].i == i; ++h)
+        if (violator < 0 && violates(all[h].c - pu + piv[all[h].j], all[h].c, mu, mag_[ns_ + all[h].j]))
+          violator = all[h].j, violator_cost = all[h].c;
+      settle(i, least_key, violator >= 0, settle_err_[i]);
+      if (violator < 0) continue;
+      by_reduced.clear();
+      search_least(i, c_.source_points() + static_cast<size_t>(i) * tree_->dim(), by_reduced, stack, piv);
+      keep_list(i, by_reduced, violator, violator_cost), bad.push_back(i);
+    }
+    return true;
   }
   // Per k-d node, the least rise of its targets' potentials since the last pass; false
   // when there was no last pass to compare with.
@@ -1030,10 +1157,11 @@ class TransportSimplex {
 
   // A lower bound of cost + height from xq to the targets of a tree node: the box's
   // distance plus the node's least height, or through the plane under its heights.
-  double node_bound(const double* xq, int32_t node) const {
-    const double plain = c_.box_bound(xq, tree_->lo(node), tree_->hi(node)) + tree_->least(node);
-    if (!tree_->has_planes()) return plain;
-    return std::max(plain, c_.plane_bound(xq, tree_->lo(node), tree_->hi(node), tree_->plane(node)));
+  double node_bound(const double* xq, int32_t node) const { return node_bound(*tree_, xq, node); }
+  double node_bound(const KdTree& tree, const double* xq, int32_t node) const {
+    const double plain = c_.box_bound(xq, tree.lo(node), tree.hi(node)) + tree.least(node);
+    if (!tree.has_planes()) return plain;
+    return std::max(plain, c_.plane_bound(xq, tree.lo(node), tree.hi(node), tree.plane(node)));
   }
 
   // A target whose arc from source i violates (its cost in `cost`), or -1.
@@ -1177,14 +1305,13 @@ Result solve_transport(MakeCost make_cost, int32_t n, int32_t m, const double* a
 
   std::vector<char> src_active(n, 0), tgt_active(m, 0);
   if (!src_keep.empty()) {
-    KdTree tree;
+    KdTree tree, source_tree;
     bool use_tree = false;
     if constexpr (Cost::kPrunable) {
       // Renumber the targets in tree order, so tree positions index the potentials
       // directly, and the sources in their own tree order, so that consecutive sources
       // (one thread's rows) search neighbouring parts of the tree.
       const Cost first = make_cost(src_keep, tgt_keep);
-      KdTree source_tree;
       source_tree.build(first.source_points(), static_cast<int32_t>(src_keep.size()), first.embed_dim());
       tree.build(first.target_points(), static_cast<int32_t>(tgt_keep.size()), first.embed_dim());
       reorder(src_keep, supply, source_tree.order());
@@ -1212,7 +1339,7 @@ Result solve_transport(MakeCost make_cost, int32_t n, int32_t m, const double* a
     }
     TransportSimplex<Cost> simplex(active, static_cast<int32_t>(src_keep.size()),
                                    static_cast<int32_t>(tgt_keep.size()), supply, demand, opt, ctl,
-                                   use_tree ? &tree : nullptr, std::move(guide), warm);
+                                   use_tree ? &tree : nullptr, use_tree ? &source_tree : nullptr, std::move(guide), warm);
     res.warm_started = simplex.warm_started();
     res.status = simplex.run();
     res.iterations = simplex.iterations();
