@@ -59,6 +59,10 @@ def image(kind, size, rng):
                 img[(np.abs(xx - cx) < r) & (np.abs(yy - cy) < 0.6 * r)] = 1.0
     else:
         raise ValueError(f"unknown class {kind!r}")
+    # 2^20 grey levels: numpy 1.26 and 2.x compute the fields above to within a few ulps of
+    # each other (their FFTs and powers round differently), and the integer levels make the
+    # two environments' pairs the same to the bit (their integer sums are exact).
+    img = np.rint(img * (2.0 ** 20 / img.max()))
     return img.ravel() / img.sum()
 
 
