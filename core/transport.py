@@ -130,9 +130,10 @@ def _prepare(a, b, x, y, metric, p, periods, cost):
 
 def memory_estimate(n, m, dim):
     """Bytes the native solve will allocate: 48 candidate arcs of 12 B per source, ~128 B per
-    node of the spanning tree, its Euler tour and the k-d tree, point copies, the returned
-    plan and duals, and the coarse problems of the multiscale start (~1/7 more)."""
-    per_source = 48 * 12 + 128 + 16 * dim
+    node of the spanning tree, its Euler tour and the k-d trees (~64 B more per source: the
+    sources' own tree and the heights of the search from fallen targets), point copies, the
+    returned plan and duals, and the coarse problems of the multiscale start (~1/7 more)."""
+    per_source = 48 * 12 + 128 + 64 + 16 * dim
     per_target = 128 + 16 * dim
     plan = (n + m) * (4 + 4 + 8 + 8 + 8)
     return int((n * per_source + m * per_target + plan) * 8 / 7)
