@@ -47,6 +47,19 @@ def repeat(fn, times):
     return out, {"min": min(secs), "median": statistics.median(secs), "runs": times}
 
 
+def interleaved(fns, times):
+    """Run each of fns `times` times, round-robin over all of them: one slow spell of the
+    machine (an identical solve here varies by up to ~40 % between minutes) then costs every
+    fn one run, not one fn all of its back-to-back runs. Per fn {"min", "median", "runs"}."""
+    secs = [[] for _ in fns]
+    for _ in range(times):
+        for k, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            secs[k].append(time.perf_counter() - t0)
+    return [{"min": min(s), "median": statistics.median(s), "runs": times} for s in secs]
+
+
 def environment():
     """Machine, interpreter and library versions: what a results file was measured with."""
     info = {"machine": platform.machine(), "cpus": os.cpu_count(), "python": platform.python_version(),

@@ -83,7 +83,7 @@ def main():
     import ot
 
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from common import earlier_rows, measure, repeat, write_json
+    from common import earlier_rows, interleaved, measure, write_json
     from transport import certify
     from displacement_interpolation.core import transport as tr
 
@@ -93,8 +93,8 @@ def main():
     ap.add_argument("--pot-max", type=int, default=64,
                     help="largest side for POT ot.emd (dense; on these lattices POT takes up to ~40 s at 64^2)")
     ap.add_argument("--repeats", type=int, default=5,
-                    help="runs of ours per pair up to 128^2 (min reported): one identical solve here varies by "
-                         "up to a quarter between runs")
+                    help="timed runs of ours per pair up to 128^2 (min reported), round-robin over the pairs of a "
+                         "size: one identical solve here varies by up to ~40 %% between minutes")
     ap.add_argument("--extra-seeds", type=int, nargs="*", default=[1, 2],
                     help="more pairs of every class at --extra-size (1 thread): one seed is one pair, not a class")
     ap.add_argument("--extra-size", type=int, default=128)
@@ -103,30 +103,47 @@ def main():
     args = ap.parse_args()
     rows, broken = [], []
 
-    def ours(a, b, pts, threads, runs):
-        """Our solve of one pair, timed (min of `runs`), certified over all pairs."""
+    def ours(a, b, pts, threads):
+        """Our solve of one pair, its memory measured, certified over all pairs; timed by one run
+        (replaced by the round-robin timing where there is one)."""
         gc.collect()
-        (res, times), _, mb = measure(lambda: repeat(lambda: tr.solve(a, b, pts, pts, threads=threads), runs))
+        res, secs, mb = measure(lambda: tr.solve(a, b, pts, pts, threads=threads))
         worst, failures = certify("grid", res, pts, pts, a, b)
-        return {**times, "peak_mb": mb, "pivots": res.iterations, "rounds": res.rounds,
+        return {"min": secs, "median": secs, "runs": 1, "peak_mb": mb, "pivots": res.iterations, "rounds": res.rounds,
                 "cost": float(res.cost), "certificate_worst": worst, "failures": failures}
+
+    def time_round_robin(entries, runs):
+        """entries: (result dict of ours, a, b, pts, threads); their times become the min and median
+        of `runs` more runs, round-robin over all entries."""
+        if runs <= 1:
+            return
+        gc.collect()
+        fns = [lambda a=a, b=b, pts=pts, t=t: tr.solve(a, b, pts, pts, threads=t) for _, a, b, pts, t in entries]
+        for (out, *_), times in zip(entries, interleaved(fns, runs)):
+            out.update(times)
 
     kept = earlier_rows("dotmark", lambda r: r["size"] in args.sizes and r["class"] in args.classes) if args.merge else []
     # Seed 0 is the pair of each class in the main table; --extra-seeds add pairs at one size.
     print(f"{'class':<14}{'size':>5} | {'ours 1t s':>9}{'2t s':>8}{'MB':>6}{'pivots':>9}{'cert':>8} | {'POT s':>8}{'MB':>7}"
           f"{'x 1t':>7} | cost rel diff")
     for size in args.sizes:
+        size_rows, timed = [], []
         for kind in args.classes:
             pts, a, b = problem(kind, size)
             row = {"class": kind, "size": size, "bins": size * size, "zero_bins": int((a == 0).sum() + (b == 0).sum())}
             for threads in (1, 2):
-                row[f"ours_{threads}t"] = ours(a, b, pts, threads, args.repeats if size <= 128 else 1)
+                row[f"ours_{threads}t"] = ours(a, b, pts, threads)
+                timed.append((row[f"ours_{threads}t"], a, b, pts, threads))
                 broken += [f"{kind} {size}^2 ({threads} thread): {f}" for f in row[f"ours_{threads}t"]["failures"]]
             if size <= args.pot_max:
                 gc.collect()
                 cost, secs, mb = measure(lambda: float(ot.emd2(a, b, ot.dist(pts, pts), numItermax=10**9)))
                 row["pot_emd"] = {"seconds": secs, "runs": 1, "peak_mb": mb, "cost": cost}
                 row["cost_rel_diff"] = abs(row["ours_1t"]["cost"] - cost) / cost
+            size_rows.append(row)
+        time_round_robin(timed, args.repeats if size <= 128 else 1)
+        for row in size_rows:
+            kind = row["class"]
             rows.append(row)
             o1, pot = row["ours_1t"], row.get("pot_emd")
             cert = min(o1["certificate_worst"], row["ours_2t"]["certificate_worst"])
@@ -136,16 +153,22 @@ def main():
                   f"{o1['pivots']:9d}{cert:8.0e} | {tail}", flush=True)
             write_json("dotmark", {"rows": kept + rows, "certificate_failures": broken}, quiet=True)
     if args.extra_size in args.sizes:
+        extra, timed = [], []
         for seed in args.extra_seeds:
             for kind in args.classes:
                 pts, a, b = problem(kind, args.extra_size, seed)
-                o1 = ours(a, b, pts, 1, args.repeats)
-                rows.append({"class": kind, "size": args.extra_size, "seed": seed, "bins": args.extra_size ** 2,
-                             "zero_bins": int((a == 0).sum() + (b == 0).sum()), "ours_1t": o1})
+                o1 = ours(a, b, pts, 1)
+                timed.append((o1, a, b, pts, 1))
+                extra.append({"class": kind, "size": args.extra_size, "seed": seed, "bins": args.extra_size ** 2,
+                              "zero_bins": int((a == 0).sum() + (b == 0).sum()), "ours_1t": o1})
                 broken += [f"{kind} {args.extra_size}^2 seed {seed}: {f}" for f in o1["failures"]]
-                print(f"{kind:<14}{args.extra_size:>5} seed {seed} | {o1['min']:9.2f}{'':8}{o1['peak_mb']:6.0f}"
-                      f"{o1['pivots']:9d}{o1['certificate_worst']:8.0e}", flush=True)
-                write_json("dotmark", {"rows": kept + rows, "certificate_failures": broken}, quiet=True)
+        time_round_robin(timed, args.repeats)
+        for row in extra:
+            o1 = row["ours_1t"]
+            rows.append(row)
+            print(f"{row['class']:<14}{args.extra_size:>5} seed {row['seed']} | {o1['min']:9.2f}{'':8}{o1['peak_mb']:6.0f}"
+                  f"{o1['pivots']:9d}{o1['certificate_worst']:8.0e}", flush=True)
+        write_json("dotmark", {"rows": kept + rows, "certificate_failures": broken}, quiet=True)
     order = {c: k for k, c in enumerate(CLASSES)}
     rows = sorted(kept + rows, key=lambda r: (r["size"], r.get("seed", 0), order.get(r["class"], 99)))
     write_json("dotmark", {"rows": rows, "certificate_failures": broken})

@@ -124,7 +124,7 @@ def dotmark_table():
                       (f" (3.13: {alt_worst['class']} seed {alt_worst['seed']}, {sec(alt_worst['ours_1t']['min'])} s)"
                        if alt_worst else "") + ".")
     runs = max(r["ours_1t"]["runs"] for r in data["rows"] if r["size"] <= 128)
-    return "\n".join(lines) + f"\n\nFrom {provenance(data, 'dotmark-py311.json')}; ours the min of {runs} runs up to 128², one run at 256²; POT one run" + \
+    return "\n".join(lines) + f"\n\nFrom {provenance(data, 'dotmark-py311.json')}; ours the min of {runs} runs up to 128², taken round-robin over the pairs of a size (a slow spell of the machine then costs every pair one run), one run at 256²; POT one run" + \
         (". Certificate failures: " + "; ".join(failures) if failures else ", every certificate checked.") + \
         extra_text + "\n\n" + DOTMARK_ANCHORS
 
