@@ -1,21 +1,26 @@
-"""ctypes binding of the native transport solver (no Python C API, so any Python 3 works)."""
+"""ctypes binding of the native transport solver (no Python C API, so any Python 3 works).
+
+Callers hand validated, C-contiguous arrays; every native status is turned into the
+library's errors in one place (:func:`raise_for_status`)."""
 import ctypes
 import threading
 
 import numpy as np
 
+from .errors import (InputError, NativeError, NativeUnavailable, ResourceError, SolverCancelled,
+                     SolverLimitReached)
+
 _c_double_p = ctypes.POINTER(ctypes.c_double)
 _c_int32_p = ctypes.POINTER(ctypes.c_int32)
+_c_int64_p = ctypes.POINTER(ctypes.c_int64)
 
-ABI_VERSION = 6
+ABI_VERSION = 7
 METRIC_CODES = {"dense": 0, "euclidean": 1, "sphere": 2, "torus": 3}
 STATUS_NAMES = {0: "optimal", 1: "iteration_limit", 2: "time_limit", 3: "cancelled",
                 -1: "input_error", -2: "out_of_memory", -3: "internal_error"}
 PHASE_NAMES = {0: "setup", 1: "shortlist", 2: "pivoting", 3: "full pricing", 4: "done"}
-
-
-class NativeUnavailable(ImportError):
-    """The compiled solver is not installed or cannot be loaded on this platform."""
+# How often the caller's thread looks at a running solve (cancel, deadline, progress).
+POLL_SECONDS = 0.05
 
 
 class _Request(ctypes.Structure):
@@ -40,13 +45,13 @@ class _GaussRequest(ctypes.Structure):
         ("dim", ctypes.c_int32), ("metric", ctypes.c_int32),
         ("kernels", ctypes.c_int64), ("points", ctypes.c_int64),
         ("centers", _c_double_p), ("sigma", _c_double_p), ("weight", _c_double_p), ("query", _c_double_p),
-        ("cutoff", ctypes.c_double), ("threads", ctypes.c_int32),
+        ("query_dim", ctypes.c_int32), ("cutoff", ctypes.c_double), ("threads", ctypes.c_int32),
     ]
 
 
 class _Result(ctypes.Structure):
     _fields_ = [
-        ("source", _c_int32_p), ("target", _c_int32_p), ("mass", _c_double_p),
+        ("source", _c_int32_p), ("target", _c_int32_p), ("mass", _c_double_p), ("capacity", ctypes.c_int64),
         ("u", _c_double_p), ("v", _c_double_p),
         ("nnz", ctypes.c_int64), ("cost", ctypes.c_double),
         ("iterations", ctypes.c_int64), ("rounds", ctypes.c_int64), ("warm_started", ctypes.c_int32),
@@ -95,13 +100,12 @@ def library():
         lib.di_solve.restype = ctypes.c_int32
         lib.di_gaussian_sum.argtypes = [ctypes.POINTER(_GaussRequest), _c_double_p, ctypes.c_char_p, ctypes.c_int32]
         lib.di_gaussian_sum.restype = ctypes.c_int32
-        lib.di_kd_cells.argtypes = [_c_double_p, ctypes.c_int64, ctypes.c_int32, ctypes.c_int32,
-                                    ctypes.POINTER(ctypes.c_int64), ctypes.c_char_p, ctypes.c_int32]
+        lib.di_kd_cells.argtypes = [_c_double_p, ctypes.c_int64, ctypes.c_int32, ctypes.c_int32, _c_int64_p,
+                                    ctypes.c_char_p, ctypes.c_int32]
         lib.di_kd_cells.restype = ctypes.c_int32
-        _i64p = ctypes.POINTER(ctypes.c_int64)
-        lib.di_north_west.argtypes = [ctypes.c_int64, _i64p, _c_double_p, _c_double_p, ctypes.c_int64, _i64p,
-                                      _c_double_p, _c_double_p, ctypes.c_int64, _i64p, _i64p, _c_double_p, _i64p,
-                                      ctypes.c_char_p, ctypes.c_int32]
+        lib.di_north_west.argtypes = [ctypes.c_int64, _c_int64_p, _c_double_p, _c_double_p, ctypes.c_int64, _c_int64_p,
+                                      _c_double_p, _c_double_p, ctypes.c_int64, ctypes.c_int64, _c_int64_p, _c_int64_p,
+                                      _c_double_p, _c_int64_p, ctypes.c_char_p, ctypes.c_int32]
         lib.di_north_west.restype = ctypes.c_int32
         _lib = lib
         return lib
@@ -111,6 +115,22 @@ def _ptr(arr, ctype):
     return None if arr is None else arr.ctypes.data_as(ctypes.POINTER(ctype))
 
 
+def raise_for_status(code, message, what, input_error=InputError):
+    """The one mapping from a native status to the library's errors (0 returns)."""
+    name = STATUS_NAMES.get(code, "internal_error")
+    if name == "optimal":
+        return
+    if name == "input_error":  # the binding validates first: what is left is the C API's own check
+        raise input_error(f"{what}: {message}")
+    if name == "out_of_memory":
+        raise ResourceError(f"{what}: the native library ran out of memory")
+    if name == "cancelled":
+        raise SolverCancelled(f"{what} was cancelled{message}")
+    if name in ("iteration_limit", "time_limit"):
+        raise SolverLimitReached(f"{what} stopped on its {name.replace('_', ' ')}{message} before reaching the optimum")
+    raise NativeError(f"internal error in the native solver ({what}): {message or 'no message'}")
+
+
 class Control:
     """Cancel flag and progress counters shared with a running native solve."""
 
@@ -118,7 +138,7 @@ class Control:
         self._lib = library()
         self._handle = self._lib.di_control_new()
         if not self._handle:
-            raise MemoryError("cannot allocate the native solver control block")
+            raise ResourceError("cannot allocate the native solver's control block")
 
     def cancel(self):
         self._lib.di_control_cancel(self._handle)
@@ -137,9 +157,13 @@ class Control:
             self._lib.di_control_free(handle)
 
 
-def solve(a, b, metric, x, y, cost, periods, p, max_iterations, max_seconds, threads, shortlist,
-          tolerance, control, guide=None, warm=None):
-    """Run one native solve on validated, C-contiguous float64 arrays. Returns a dict."""
+def solve(a, b, metric, x, y, cost, periods, p, threads, shortlist, tolerance, budget, guide=None, warm=None,
+          input_error=InputError):
+    """One native solve on validated, C-contiguous float64 arrays, run in a worker thread
+    while this one polls the budget (cancel, deadline, progress). Whatever ends the wait (the
+    result, a raising progress callback, Ctrl-C), the solve is cancelled and joined before
+    this returns: no solver thread outlives its caller. Returns a dict of the result;
+    raises through :func:`raise_for_status`."""
     lib = library()
     n, m = a.shape[0], b.shape[0]
     cap = max(n + m - 1, 1)
@@ -149,25 +173,64 @@ def solve(a, b, metric, x, y, cost, periods, p, max_iterations, max_seconds, thr
     u = np.empty(n, np.float64)
     v = np.empty(m, np.float64)
     err = ctypes.create_string_buffer(512)
-    dim = 0 if x is None else (x.shape[1] if x.ndim == 2 else 1)
+    dim = 0 if x is None else x.shape[1]
     ws, wt, wm = (None, None, None) if warm is None else (
         np.ascontiguousarray(warm[0], np.int32), np.ascontiguousarray(warm[1], np.int32),
         np.ascontiguousarray(warm[2], np.float64))
+    left = budget.remaining()
     req = _Request(
         n, m, _ptr(a, ctypes.c_double), _ptr(b, ctypes.c_double), METRIC_CODES[metric], dim,
         _ptr(x, ctypes.c_double), _ptr(y, ctypes.c_double), _ptr(cost, ctypes.c_double),
-        _ptr(periods, ctypes.c_double), float(p), int(max_iterations), float(max_seconds),
-        int(threads), int(shortlist), float(tolerance), _ptr(guide, ctypes.c_double),
-        _ptr(ws, ctypes.c_int32), _ptr(wt, ctypes.c_int32), _ptr(wm, ctypes.c_double), 0 if ws is None else len(ws))
-    res = _Result(_ptr(source, ctypes.c_int32), _ptr(target, ctypes.c_int32), _ptr(mass, ctypes.c_double),
+        _ptr(periods, ctypes.c_double), float(p), int(budget.iterations_left or 0),
+        0.0 if left is None else max(left, 1e-3), int(threads), int(shortlist), float(tolerance),
+        _ptr(guide, ctypes.c_double), _ptr(ws, ctypes.c_int32), _ptr(wt, ctypes.c_int32), _ptr(wm, ctypes.c_double),
+        0 if ws is None else len(ws))
+    res = _Result(_ptr(source, ctypes.c_int32), _ptr(target, ctypes.c_int32), _ptr(mass, ctypes.c_double), cap,
                   _ptr(u, ctypes.c_double), _ptr(v, ctypes.c_double), 0, 0.0, 0, 0, 0,
                   ctypes.cast(err, ctypes.c_char_p), len(err))
-    code = lib.di_solve(ctypes.byref(req), ctypes.byref(res), control._handle)
-    if code < 0:
-        return {"status": STATUS_NAMES.get(code, "internal_error"), "message": err.value.decode("utf-8", "replace")}
+    control = Control()
+    outcome = {}
+    keep = (a, b, x, y, cost, periods, guide, ws, wt, wm)  # alive until the thread is joined
+
+    def work():
+        outcome["code"] = lib.di_solve(ctypes.byref(req), ctypes.byref(res), control._handle)
+
+    worker = threading.Thread(target=work, name="di-transport", daemon=True)
+    worker.start()
+    stopped_by = None
+    try:
+        while worker.is_alive():
+            worker.join(POLL_SECONDS)
+            if not worker.is_alive():
+                break
+            if budget.cancelled():
+                control.cancel()
+            elif budget.deadline is not None and budget.remaining() <= 0:
+                stopped_by = "time_limit"
+                control.cancel()
+            if budget.progress is not None:
+                info = control.progress()
+                budget.report("transport", None, f"{info['phase']}: {info['iterations']} pivots, "
+                                                 f"{info['rounds']} pricing rounds")
+    finally:
+        if worker.is_alive():
+            control.cancel()
+            while worker.is_alive():
+                try:
+                    worker.join(POLL_SECONDS)
+                except KeyboardInterrupt:  # a second Ctrl-C: keep waiting, the solve is stopping
+                    control.cancel()
+    del keep
+    code = outcome.get("code", -3)
+    if stopped_by == "time_limit" and STATUS_NAMES.get(code) == "cancelled":
+        code = 2
+    if budget.iterations_left is not None:
+        budget.iterations_left = max(budget.iterations_left - int(res.iterations), 0)
+    detail = f" after {int(res.iterations)} pivots" if code in (1, 2, 3) else ""
+    raise_for_status(code, detail if code in (1, 2, 3) else err.value.decode("utf-8", "replace"), "transport solve",
+                     input_error)
     k = int(res.nnz)
     return {
-        "status": STATUS_NAMES[code],
         "source": source[:k].astype(np.intp), "target": target[:k].astype(np.intp), "mass": mass[:k].copy(),
         "u": u, "v": v, "cost": float(res.cost),
         "iterations": int(res.iterations), "rounds": int(res.rounds), "warm_started": bool(res.warm_started),
@@ -176,33 +239,34 @@ def solve(a, b, metric, x, y, cost, periods, p, max_iterations, max_seconds, thr
 
 def gaussian_sum(centers, sigma, weight, query, cutoff, metric, threads=0):
     """sum_i weight_i exp(-d(c_i, q)^2 / 2 sigma_i^2) over d <= cutoff sigma_i at every query
-    point (metric 'euclidean' or 'sphere'), on validated float64 arrays. Returns (values,
-    None) or (None, (status, message))."""
+    point (metric 'euclidean' or 'sphere'); the arrays' own shapes are what the library is
+    told, so it refuses any mismatch."""
     lib = library()
     centers, query = np.ascontiguousarray(centers, np.float64), np.ascontiguousarray(query, np.float64)
     sigma, weight = np.ascontiguousarray(sigma, np.float64), np.ascontiguousarray(weight, np.float64)
+    if centers.ndim != 2 or query.ndim != 2 or sigma.shape != (centers.shape[0],) or weight.shape != sigma.shape:
+        raise InputError(f"gaussian sum: centres {centers.shape}, widths {sigma.shape}, weights {weight.shape} "
+                         f"and queries {query.shape} do not fit together")
     out = np.empty(query.shape[0], np.float64)
     err = ctypes.create_string_buffer(512)
     req = _GaussRequest(centers.shape[1], METRIC_CODES[metric], centers.shape[0], query.shape[0],
                         _ptr(centers, ctypes.c_double), _ptr(sigma, ctypes.c_double), _ptr(weight, ctypes.c_double),
-                        _ptr(query, ctypes.c_double), float(cutoff), int(threads))
+                        _ptr(query, ctypes.c_double), query.shape[1], float(cutoff), int(threads))
     code = lib.di_gaussian_sum(ctypes.byref(req), _ptr(out, ctypes.c_double), err, len(err))
-    if code < 0:
-        return None, (STATUS_NAMES.get(code, "internal_error"), err.value.decode("utf-8", "replace"))
-    return out, None
+    raise_for_status(code, err.value.decode("utf-8", "replace"), "gaussian sum")
+    return out
 
 
 def kd_cells(points, rounds):
     """Cell labels (int64, one per point) of `rounds` median splits along the widest extent
-    (see di_kd_cells), for validated (count, dim) float64 points."""
+    (see di_kd_cells), for (count, dim) float64 points."""
     lib = library()
     points = np.ascontiguousarray(points, np.float64)
     labels = np.empty(points.shape[0], np.int64)
     err = ctypes.create_string_buffer(512)
     code = lib.di_kd_cells(_ptr(points, ctypes.c_double), points.shape[0], points.shape[1], int(rounds),
                            _ptr(labels, ctypes.c_int64), err, len(err))
-    if code < 0:
-        raise RuntimeError(f"native k-d cells failed: {err.value.decode('utf-8', 'replace')}")
+    raise_for_status(code, err.value.decode("utf-8", "replace"), "k-d cells")
     return labels
 
 
@@ -214,15 +278,16 @@ def north_west(cell_a, key_a, mass_a, cell_b, key_b, mass_b, cells):
     ca, cb = np.ascontiguousarray(cell_a, np.int64), np.ascontiguousarray(cell_b, np.int64)
     ka, kb = np.ascontiguousarray(key_a, np.float64), np.ascontiguousarray(key_b, np.float64)
     ma, mb = np.ascontiguousarray(mass_a, np.float64), np.ascontiguousarray(mass_b, np.float64)
+    if not (ca.shape == ka.shape == ma.shape and cb.shape == kb.shape == mb.shape and ca.ndim == cb.ndim == 1):
+        raise InputError("north-west rule: each list's cells, keys and masses must be 1-D and of one length")
     cap = ca.shape[0] + cb.shape[0]
     out_a, out_b, out_m = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.float64)
     count = ctypes.c_int64(0)
     err = ctypes.create_string_buffer(512)
     code = lib.di_north_west(ca.shape[0], _ptr(ca, i64), _ptr(ka, ctypes.c_double), _ptr(ma, ctypes.c_double),
                              cb.shape[0], _ptr(cb, i64), _ptr(kb, ctypes.c_double), _ptr(mb, ctypes.c_double),
-                             int(cells), _ptr(out_a, i64), _ptr(out_b, i64), _ptr(out_m, ctypes.c_double),
+                             int(cells), cap, _ptr(out_a, i64), _ptr(out_b, i64), _ptr(out_m, ctypes.c_double),
                              ctypes.byref(count), err, len(err))
-    if code < 0:
-        raise RuntimeError(f"native north-west rule failed: {err.value.decode('utf-8', 'replace')}")
+    raise_for_status(code, err.value.decode("utf-8", "replace"), "north-west rule")
     k = count.value
     return out_a[:k], out_b[:k], out_m[:k]

@@ -4,11 +4,17 @@ subclasses) to the user; anything else is a bug and shows a traceback.
     DisplacementError
     ├── InputError (also a ValueError): an argument, file or value cannot be used
     │   ├── TransportInputError, EnvmapError, StippleError, InterpolationError
+    ├── LimitReached: a time or iteration limit ended the work before its result
+    │   └── SolverLimitReached (also a SolverError)
     ├── SolverError (also a RuntimeError): the solver stopped before the optimum
-    │   └── SolverLimitReached
+    │   └── NativeError: the native library reported an internal error (a bug in it)
+    ├── NativeUnavailable (also an ImportError): the compiled solver cannot be loaded
     ├── ResourceError (also a MemoryError): not enough memory for the problem
     └── OperationCancelled: a cancel token was set
         └── SolverCancelled
+
+``InputWarning`` (a UserWarning) says that input was repaired, not refused (NaN pixels of a
+map set to 0, for instance).
 """
 
 
@@ -36,12 +42,24 @@ class InterpolationError(InputError):
     """Bad samples, values or parameters for displacement interpolation."""
 
 
+class LimitReached(DisplacementError):
+    """A time (or iteration) limit ended the work before it had its result."""
+
+
 class SolverError(DisplacementError, RuntimeError):
     """The transport solver stopped before reaching the optimum."""
 
 
-class SolverLimitReached(SolverError):
+class SolverLimitReached(SolverError, LimitReached):
     """The solve stopped on an explicit iteration or time limit before reaching optimality."""
+
+
+class NativeError(SolverError):
+    """The native library reported an internal error: a bug in it, not in the caller's input."""
+
+
+class NativeUnavailable(DisplacementError, ImportError):
+    """The compiled solver is not installed or cannot be loaded on this platform."""
 
 
 class ResourceError(DisplacementError, MemoryError):
@@ -54,3 +72,7 @@ class OperationCancelled(DisplacementError):
 
 class SolverCancelled(OperationCancelled):
     """The solve was cancelled through its cancel token."""
+
+
+class InputWarning(UserWarning):
+    """Input was repaired rather than refused; the message says what and how much."""

@@ -474,11 +474,7 @@ class DisplacementInterpolation:
     def _gaussian_sum(self, part, live, mass, q, cutoff, chunk):
         if self.manifold.name in ("euclidean", "sphere") and q.shape[1] <= 8:
             weight = mass[live] * self.manifold.kernel_normalization(part.sigma[live], q.shape[1])
-            out, failure = _native.gaussian_sum(part.centers[live], part.sigma[live], weight, q, cutoff,
-                                                self.manifold.name)
-            if failure is not None:
-                raise RuntimeError(f"native gaussian sum failed ({failure[0]}): {failure[1]}")
-            return out
+            return _native.gaussian_sum(part.centers[live], part.sigma[live], weight, q, cutoff, self.manifold.name)
         out = np.zeros(q.shape[0])
         for lo in range(0, live.size, chunk):
             idx = live[lo:lo + chunk]

@@ -2,23 +2,34 @@
 
 ``solve`` returns the sparse optimal plan (at most n + m - 1 entries), its cost and dual
 potentials ``u, v`` with ``u[i] + v[j] <= c[i, j]`` for every pair and equality on the
-plan: a certificate of optimality anyone can check.
+plan: a certificate of optimality anyone can check (:func:`verify` checks it).
+
+Before the native solve, :func:`solve` reduces what would make it slow or inexact without
+changing the optimum: coincident points merge (their costs are identical, so the merged
+plan splits back exactly); a side with one point has its plan in closed form; coordinates
+far from the origin or of extreme size are translated and scaled by a power of two (the
+duals are mapped back, so they certify the caller's own costs at the caller's scale).
 """
-import threading
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import _native
-from ._native import NativeUnavailable
-from .errors import ResourceError, SolverCancelled, SolverLimitReached, TransportInputError
-from .progress import report
+from . import _native, checks
+from .certificate import Certificate, pair_costs, verify
+from .errors import (NativeError, NativeUnavailable, ResourceError, SolverCancelled, SolverLimitReached, TransportInputError)
+from .progress import Budget
 from .system import available_memory
 
-__all__ = ["solve", "assign", "TransportResult", "AssignmentResult", "TransportInputError", "ResourceError",
-           "SolverCancelled", "SolverLimitReached", "NativeUnavailable", "cost_matrix"]
+__all__ = ["solve", "assign", "verify", "Certificate", "TransportResult", "AssignmentResult",
+           "TransportInputError", "ResourceError", "SolverCancelled", "SolverLimitReached", "NativeUnavailable",
+           "cost_matrix", "memory_estimate"]
 
 METRICS = ("sqeuclidean", "euclidean", "sphere", "torus")
+# Largest relative gap between the two totals a caller may allow (larger is a user error:
+# the masses describe different amounts, and the solver would rescale them silently).
+MAX_MASS_RTOL = 1e-3
+# Largest cost exponent: pi^64 x (n + m) stays far from overflow.
+MAX_P = 64.0
 
 
 @dataclass
@@ -49,17 +60,55 @@ class AssignmentResult:
     iterations: int
 
 
+@dataclass
+class _Problem:
+    """A validated problem: metric 'dense', 'euclidean' (|x-y|^p), 'sphere' or 'torus'."""
+    a: np.ndarray
+    b: np.ndarray
+    metric: str
+    p: float
+    x: np.ndarray = None
+    y: np.ndarray = None
+    cost: np.ndarray = None
+    periods: np.ndarray = None
+
+    @property
+    def n(self):
+        return self.a.shape[0]
+
+    @property
+    def m(self):
+        return self.b.shape[0]
+
+    def with_(self, **changes):
+        fields = dict(a=self.a, b=self.b, metric=self.metric, p=self.p, x=self.x, y=self.y, cost=self.cost,
+                      periods=self.periods)
+        fields.update(changes)
+        return _Problem(**fields)
+
+    def costs(self, i, j):
+        """c(i_k, j_k) for index arrays of equal length."""
+        if self.cost is not None:
+            return self.cost[i, j]
+        return pair_costs(self.x[i], self.y[j], self.metric, self.p, self.periods)
+
+
+@dataclass
+class _Options:
+    threads: int = 0
+    shortlist: int = 0
+    tolerance: float = 0.0
+    multiscale: bool = True
+
+
 def _as_masses(w, name, count=None):
-    arr = np.ascontiguousarray(np.asarray(w, dtype=np.float64))
-    if arr.ndim != 1:
-        raise TransportInputError(f"{name} must be a 1-D array of masses, got shape {arr.shape}")
+    arr = checks.array(w, name, TransportInputError, ndims=(1,))
     if count is not None and arr.shape[0] != count:
         raise TransportInputError(f"{name} has {arr.shape[0]} masses but there are {count} points")
     if arr.shape[0] == 0:
         raise TransportInputError(f"{name} is empty")
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        raise TransportInputError(f"{name} has {int(bad.sum())} non-finite value(s), first at index {int(np.argmax(bad))}")
+    if arr.shape[0] >= 2**31 - 1:
+        raise TransportInputError(f"{name} has {arr.shape[0]} entries; the solver takes fewer than 2^31 - 1")
     if (arr < 0).any():
         k = int(np.argmax(arr < 0))
         raise TransportInputError(f"{name} has negative mass {arr[k]!r} at index {k}")
@@ -67,45 +116,38 @@ def _as_masses(w, name, count=None):
 
 
 def _as_points(pts, name):
-    arr = np.asarray(pts, dtype=np.float64)
+    arr = checks.array(pts, name, TransportInputError, ndims=(1, 2))
     if arr.ndim == 1:
         arr = arr[:, None]
-    if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
+    if arr.shape[0] == 0 or arr.shape[1] == 0:
         raise TransportInputError(f"{name} must be an (n, d) array of points, got shape {np.shape(pts)}")
-    if not np.isfinite(arr).all():
-        raise TransportInputError(f"{name} has non-finite coordinates")
+    if arr.shape[1] > 4096:
+        raise TransportInputError(f"{name} has {arr.shape[1]} dimensions; at most 4096 are supported")
     return np.ascontiguousarray(arr)
 
 
 def _prepare(a, b, x, y, metric, p, periods, cost):
-    """Validate everything and return the native call's arguments."""
-    periods_arr = None
+    """Validate everything; returns a _Problem."""
     if cost is not None:
         if x is not None or y is not None:
             raise TransportInputError("give either a cost matrix or points x and y, not both")
-        c = np.ascontiguousarray(np.asarray(cost, dtype=np.float64))
-        if c.ndim != 2 or c.size == 0:
-            raise TransportInputError(f"cost must be a non-empty 2-D matrix, got shape {np.shape(cost)}")
-        if not np.isfinite(c).all():
-            raise TransportInputError("cost has non-finite entries")
-        a = _as_masses(a, "a", c.shape[0])
-        b = _as_masses(b, "b", c.shape[1])
-        return a, b, "dense", None, None, c, None, 1.0
+        c = checks.array(cost, "cost", TransportInputError, ndims=(2,))
+        if c.size == 0:
+            raise TransportInputError(f"cost must be a non-empty 2-D matrix, got shape {c.shape}")
+        return _Problem(_as_masses(a, "a", c.shape[0]), _as_masses(b, "b", c.shape[1]), "dense", 1.0, cost=c)
     if x is None or y is None:
         raise TransportInputError("give points x and y (or a cost matrix)")
-    if metric not in METRICS:
-        raise TransportInputError(f"metric must be one of {METRICS}, got {metric!r}")
+    metric = checks.choice(metric, "metric", TransportInputError, METRICS)
     x = _as_points(x, "x")
     y = _as_points(y, "y")
     if x.shape[1] != y.shape[1]:
         raise TransportInputError(f"x and y have different dimensions: {x.shape[1]} and {y.shape[1]}")
-    p = float(p)
-    if not np.isfinite(p) or p < 1:
-        raise TransportInputError(f"p must be >= 1, got {p!r}")
+    p = checks.number(p, "p", TransportInputError, low=1.0, high=MAX_P)
     if metric == "sqeuclidean":
         if p != 2:
             raise TransportInputError("metric='sqeuclidean' is |x-y|^2; use metric='euclidean' with p for |x-y|^p")
         metric = "euclidean"
+    periods_arr = None
     if metric == "sphere":
         if x.shape[1] < 2:
             raise TransportInputError("sphere points must be unit vectors in R^d, d >= 2")
@@ -118,30 +160,38 @@ def _prepare(a, b, x, y, metric, p, periods, cost):
     if metric == "torus":
         if periods is None:
             raise TransportInputError("metric='torus' needs periods (one per dimension)")
-        periods_arr = np.ascontiguousarray(np.broadcast_to(np.asarray(periods, np.float64), (x.shape[1],)))
-        if not (np.isfinite(periods_arr).all() and (periods_arr > 0).all()):
+        per = checks.array(periods, "periods", TransportInputError, ndims=(0, 1))
+        if per.ndim == 1 and per.shape[0] not in (1, x.shape[1]):
+            raise TransportInputError(f"periods has {per.shape[0]} entries for {x.shape[1]}-D points "
+                                      f"(give one per dimension, or one for all)")
+        periods_arr = np.ascontiguousarray(np.broadcast_to(per, (x.shape[1],)), dtype=np.float64)
+        if not (periods_arr > 0).all():
             raise TransportInputError(f"torus periods must be finite and > 0, got {periods_arr.tolist()}")
     elif periods is not None:
         raise TransportInputError("periods only apply to metric='torus'")
     a = _as_masses(a, "a", x.shape[0])
     b = _as_masses(b, "b", y.shape[0])
-    return a, b, metric, x, y, None, periods_arr, p
+    return _Problem(a, b, metric, p, x=x, y=y, periods=periods_arr)
 
 
 def memory_estimate(n, m, dim):
-    """Bytes the native solve will allocate: 48 candidate arcs of 12 B per source, ~128 B per
-    node of the spanning tree, its Euler tour and the k-d trees (~64 B more per source: the
-    sources' own tree and the heights of the search from fallen targets), point copies, the
-    returned plan and duals, and the coarse problems of the multiscale start (~1/7 more)."""
-    per_source = 48 * 12 + 128 + 64 + 16 * dim
-    per_target = 128 + 16 * dim
-    plan = (n + m) * (4 + 4 + 8 + 8 + 8)
-    return int((n * per_source + m * per_target + plan) * 8 / 7)
+    """Bytes a solve of n x m points will take at its peak (the native solver's arrays and
+    the Python side's copies, refinements and plan; measured against the peak resident size
+    from 1k to 1M points in bench/memory.py, and kept above it): 48 candidate arcs of 12 B
+    per source, ~128 B per node of the spanning tree and its Euler tour, ~64 B per source of
+    k-d trees, the point copies, the plan and duals in both worlds, and the coarse levels of
+    the multiscale start."""
+    per_source = 48 * 12 + 128 + 64 + 24 * dim
+    per_target = 128 + 24 * dim
+    plan = (n + m) * (4 + 4 + 8 + 8 + 8 + 3 * 8 * 3)
+    return int((n * per_source + m * per_target + plan) * 8 / 7) + (32 << 20)
 
 
-# Problems at least this large (both sides) first solve a clustered copy of themselves
-# (measured on the DOTmark-style classes: 500 beat 2000 on every class, Shapes at 128^2 0.95 ->
-# 0.58 s, whose ~1,500 non-zero bins were solved cold; 250 gained nothing more).
+# Problems with at least this many points with mass on a side first solve a clustered copy of
+# that side (measured on the DOTmark-style classes: 500 beat 2000 on every class, Shapes at
+# 128^2 0.95 -> 0.58 s, whose ~1,500 non-zero bins were solved cold; 250 gained nothing
+# more). A smaller side keeps its points: 16 sources against 200k targets took 51 s cold
+# (2,045 pricing rounds), 1.8 s from the targets' coarse levels.
 MULTISCALE_MIN = 500
 # Points per k-d cell of the clustered copy: cells of 1-2 points make the refined coarse
 # optimum close to the fine one (fewer pivots), at more levels of recursion. Assignments
@@ -204,19 +254,21 @@ def _refine(x, a, lx, y, b, ly, coarse, emb_x, emb_y):
                                             (emb_y * axis[ly]).sum(1), b, cells_y)
     # Rounding can split one (source, target) pair into two pieces: one arc each.
     pair, where = np.unique(s_idx[p_idx].astype(np.int64) * y.shape[0] + t_idx, return_inverse=True)
-    return pair // y.shape[0], pair % y.shape[0], np.bincount(where, weights=flow)
+    return pair // y.shape[0], pair % y.shape[0], np.bincount(where.ravel(), weights=flow)
 
 
-def _multiscale_start(a, b, x, y, metric, p, periods, progress, cancel):
+def _multiscale_start(prob, budget, opts):
     """The start of a large solve from the optimum of a clustered copy of the problem.
 
-    Each side is grouped into k-d cells of 1-2 points; the cells' transport problem is
-    solved exactly (itself multiscale when large). Its plan, refined to the points
-    (``_refine``), is the warm-start basis of the fine solve; minus its target duals,
-    extrapolated to first order for |x-y|^2 (grad v(y) = 2 (y - T^-1(y))), choose each
-    source's first candidate arcs. This only starts the solve: the fine optimum and its
-    certificate over all pairs are the same. Returns (guide, warm arcs).
+    A side with at least ``MULTISCALE_MIN`` points with mass is grouped into k-d cells of
+    1-2 points (a smaller side keeps its points); the cells' transport problem is solved
+    exactly (itself multiscale when large). Its plan, refined to the points (``_refine``),
+    is the warm-start basis of the fine solve; minus its target duals, extrapolated to first
+    order for |x-y|^2 (grad v(y) = 2 (y - T^-1(y))), choose each source's first candidate
+    arcs. This only starts the solve: the fine optimum and its certificate over all pairs
+    are the same. Returns (guide, warm arcs).
     """
+    a, b, x, y, metric, periods = prob.a, prob.b, prob.x, prob.y, prob.metric, prob.periods
     # Points without mass take no part (RBF weights are often sparse): cells of the others.
     ia, ib = np.flatnonzero(a > 0), np.flatnonzero(b > 0)
     a_on, b_on, x_on, y_on = a[ia], b[ib], x[ia], y[ib]
@@ -224,7 +276,7 @@ def _multiscale_start(a, b, x, y, metric, p, periods, progress, cancel):
 
     def cells(pts, w):
         emb = np.mod(pts, periods) if metric == "torus" else pts
-        labels = kd_clusters(emb, cell_points)
+        labels = kd_clusters(emb, cell_points) if len(pts) >= MULTISCALE_MIN else np.arange(len(pts))
         count = labels.max() + 1
         mass = np.bincount(labels, weights=w, minlength=count)
         size = np.bincount(labels, minlength=count)
@@ -237,10 +289,9 @@ def _multiscale_start(a, b, x, y, metric, p, periods, progress, cancel):
 
     lx, ma, cx, ex = cells(x_on, a_on)
     ly, mb, cy, ey = cells(y_on, b_on)
-    coarse = solve(ma, mb, cx, cy, metric=metric, p=p, periods=periods, mass_rtol=1.0,
-                   progress=progress, cancel=cancel)
+    coarse = _solve(prob.with_(a=ma, b=mb, x=np.ascontiguousarray(cx), y=np.ascontiguousarray(cy)), budget, opts)
     guide_on = -coarse.v[ly]
-    if metric == "euclidean" and p == 2:
+    if metric == "euclidean" and prob.p == 2:
         inflow = np.bincount(coarse.target, weights=coarse.mass, minlength=cy.shape[0])
         back = np.stack([np.bincount(coarse.target, weights=coarse.mass * cx[coarse.source, d], minlength=cy.shape[0])
                          for d in range(cx.shape[1])], 1)
@@ -251,6 +302,231 @@ def _multiscale_start(a, b, x, y, metric, p, periods, progress, cancel):
     guide[ib] = guide_on  # targets without mass are not in the solve
     src, tgt, flow = _refine(x_on, a_on, lx, y_on, b_on, ly, coarse, ex, ey)
     return np.ascontiguousarray(guide), (ia[src], ib[tgt], flow)
+
+
+def _groups(pts):
+    """Exactly coincident rows: (label of each row, the first row of each group), groups
+    numbered in the order of their first rows; None when every row is distinct."""
+    n = pts.shape[0]
+    if n < 2:
+        return None
+    order = np.lexsort(pts.T[::-1])              # stable: equal rows keep their order
+    ordered = pts[order]
+    new = np.empty(n, bool)
+    new[0] = True
+    np.any(ordered[1:] != ordered[:-1], axis=1, out=new[1:])
+    if new.all():
+        return None
+    run = np.cumsum(new) - 1                     # group of each sorted row
+    first = order[new]                           # each group's first row (original index)
+    by_first = np.argsort(first, kind="stable")
+    rank = np.empty(first.shape[0], np.intp)
+    rank[by_first] = np.arange(first.shape[0])
+    labels = np.empty(n, np.intp)
+    labels[order] = rank[run]
+    return labels, first[by_first]
+
+
+def _merge_coincident(prob):
+    """The problem with coincident points merged (their masses summed), and the labels of
+    both sides; None when there is nothing to merge. Coincident points have identical cost
+    rows, so the merged optimum splits into an optimum of the original (:func:`_split`)."""
+    gx, gy = _groups(prob.x), _groups(prob.y)
+    if gx is None and gy is None:
+        return None
+
+    def side(pts, w, g):
+        if g is None:
+            return pts, w, None
+        labels, first = g
+        return np.ascontiguousarray(pts[first]), np.bincount(labels, weights=w, minlength=first.shape[0]), labels
+
+    x, a, lx = side(prob.x, prob.a, gx)
+    y, b, ly = side(prob.y, prob.b, gy)
+    return prob.with_(a=a, b=b, x=x, y=y), lx, ly
+
+
+def _split(res, prob, lx, ly):
+    """A merged problem's result for the original points: each merged source's plan entries
+    split over its members (north-west corner rule), then each merged target's arrivals over
+    its members. At most n + m - 1 entries; every member keeps its group's dual. Pieces of a
+    few ulps (where a member's mass and an entry's differ in their last bits) are dropped,
+    so unit masses stay whole."""
+    src, tgt, mass = res.source, res.target, res.mass
+    if lx is not None:
+        k = np.arange(src.shape[0], dtype=np.float64)
+        member, entry, mass = _native.north_west(lx, np.arange(prob.n, dtype=np.float64), prob.a, src, k, mass,
+                                                 int(lx.max()) + 1)
+        keep = mass > 1e-12 * prob.a[member]
+        src, tgt, mass = member[keep].astype(np.intp), tgt[entry[keep]], mass[keep]
+    if ly is not None:
+        k = np.arange(src.shape[0], dtype=np.float64)
+        piece, member, mass = _native.north_west(tgt, k, mass, ly, np.arange(prob.m, dtype=np.float64), prob.b,
+                                                 int(ly.max()) + 1)
+        keep = mass > 1e-12 * prob.b[member]
+        src, tgt, mass = src[piece[keep]], member[keep].astype(np.intp), mass[keep]
+    u = res.u if lx is None else res.u[lx]
+    v = res.v if ly is None else res.v[ly]
+    return TransportResult(src, tgt, mass, float(np.sum(mass * prob.costs(src, tgt))), u, v, res.status,
+                           res.iterations, res.rounds, res.warm_started)
+
+
+def _least_slack(prob, rows, v, budget, pairs=1 << 22):
+    """min_j (c_ij - v_j) for each row i of ``rows`` (the largest feasible dual), in chunks."""
+    out = np.empty(rows.shape[0])
+    step = max(1, pairs // prob.m)
+    for lo in range(0, rows.shape[0], step):
+        budget.check("transport solve", SolverLimitReached)
+        r = rows[lo:lo + step]
+        C = prob.cost[r] if prob.cost is not None else \
+            pair_costs(prob.x[r][:, None, :], prob.y[None, :, :], prob.metric, prob.p, prob.periods)
+        out[lo:lo + step] = (C - v[None, :]).min(axis=1)
+    return out
+
+
+def _flipped(prob):
+    """Sources and targets exchanged (every cost here is symmetric in its two points)."""
+    return prob.with_(a=prob.b, b=prob.a, x=prob.y, y=prob.x,
+                      cost=None if prob.cost is None else np.ascontiguousarray(prob.cost.T))
+
+
+def _closed_form(prob, budget):
+    """The plan when a side has at most one point with mass: that point gives to (or takes
+    from) every point of the other side. Duals: 0 there, the costs to it on the other side,
+    and for points without mass the largest values that keep u_i + v_j <= c_ij. None when
+    both sides have two or more points with mass."""
+    on_a, on_b = np.flatnonzero(prob.a > 0), np.flatnonzero(prob.b > 0)
+    if on_a.shape[0] == 0:  # no mass at all (the totals agree): an empty plan
+        v = _least_slack(_flipped(prob), np.arange(prob.m), np.zeros(prob.n), budget)
+        return TransportResult(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0), 0.0, np.zeros(prob.n), v,
+                               "optimal", 0, 0, False)
+    if on_a.shape[0] == 1:
+        i = int(on_a[0])
+        src, tgt = np.full(on_b.shape[0], i, np.intp), on_b
+        mass = prob.b[tgt] * (prob.a[i] / prob.b[tgt].sum())
+        v = prob.costs(np.full(prob.m, i, np.intp), np.arange(prob.m))
+        u = np.zeros(prob.n)
+        others = np.flatnonzero(np.arange(prob.n) != i)
+        u[others] = _least_slack(prob, others, v, budget)
+    elif on_b.shape[0] == 1:
+        j = int(on_b[0])
+        src, tgt = on_a, np.full(on_a.shape[0], j, np.intp)
+        mass = prob.a[src] * (prob.b[j] / prob.a[src].sum())
+        u = prob.costs(np.arange(prob.n), np.full(prob.n, j, np.intp))
+        v = np.zeros(prob.m)
+        others = np.flatnonzero(np.arange(prob.m) != j)
+        v[others] = _least_slack(_flipped(prob), others, u, budget)
+    else:
+        return None
+    return TransportResult(src, tgt, mass, float(np.sum(mass * prob.costs(src, tgt))), u, v, "optimal", 0, 0, False)
+
+
+def _normalised(prob):
+    """The problem moved to the origin and scaled to unit size where its coordinates are far
+    from the origin or of extreme size (costs are translation invariant, and scaling by a
+    power of two is exact): (problem, scale of the costs), or (prob, None) when nothing was
+    needed. Refuses costs that float64 cannot hold."""
+    if prob.cost is not None:
+        # Only as far as the solver needs: its potentials reach (n + m) x the largest cost,
+        # and scaling down further would flush the smallest costs to zero.
+        top = float(np.abs(prob.cost).max())
+        room = 1000 - int(np.ceil(np.log2(8.0 * (prob.n + prob.m))))
+        k = 0
+        if top > 2.0 ** room:
+            k = room - int(np.ceil(np.log2(top)))
+        elif 0 < top < 2.0 ** -1000:
+            k = -int(np.round(np.log2(top)))
+        if k == 0:
+            return prob, None
+        return prob.with_(cost=np.ascontiguousarray(np.ldexp(prob.cost, k))), 2.0 ** k
+    if prob.metric == "sphere":
+        return prob, None
+    both = np.concatenate([prob.x.min(0)[None], prob.x.max(0)[None], prob.y.min(0)[None], prob.y.max(0)[None]])
+    lo, hi = both.min(0), both.max(0)
+    centre = 0.5 * (lo + hi)
+    extent = float((hi - lo).max()) if prob.metric == "euclidean" else float(prob.periods.max())
+    if not np.isfinite(extent):
+        raise TransportInputError("the points' coordinates span more than float64 can hold; rescale them")
+    dim = prob.x.shape[1]
+    if extent > 0 and abs(prob.p * np.log10(extent * np.sqrt(dim))) + np.log10(prob.n + prob.m) > 300:
+        raise TransportInputError(
+            f"costs of points {extent:.3g} apart to the power p = {prob.p:g} {'over' if extent > 1 else 'under'}flow "
+            f"float64; rescale the points")
+    shift = prob.metric == "euclidean" and float(np.abs(centre).max()) > 64.0 * max(extent, 1e-300)
+    k = 0
+    if extent > 0 and not 2.0 ** -32 <= extent <= 2.0 ** 32:
+        k = -int(np.round(np.log2(extent)))
+    if not shift and k == 0:
+        return prob, None
+    x, y, periods = prob.x, prob.y, prob.periods
+    if shift:
+        x, y = x - centre, y - centre
+    if k:
+        x, y = np.ldexp(x, k), np.ldexp(y, k)
+        periods = None if periods is None else np.ldexp(periods, k)
+    return prob.with_(x=np.ascontiguousarray(x), y=np.ascontiguousarray(y), periods=periods), 2.0 ** (k * prob.p)
+
+
+def _native_solve(prob, budget, opts, warm):
+    """The native solve itself, |x - y|^2 problems aligned first."""
+    a, b, x, y = prob.a, prob.b, prob.x, prob.y
+    sa, sb = float(a.sum()), float(b.sum())
+    # For |x - y|^2 the optimal plan depends only on <x_i, y_j>: translating and uniformly
+    # scaling y leaves it unchanged. Matching y's mean and spread to x's makes each
+    # source's cheapest targets good candidates even when one set is a moved copy of the
+    # other. Duals are mapped back exactly to the original cost below.
+    align = None
+    if prob.metric == "euclidean" and prob.p == 2:
+        # Sums by ufuncs, not BLAS products: OpenBLAS's threads spin for a while after a
+        # product and take a core from the solver's second thread.
+        mx, my = (a[:, None] * x).sum(0) / sa, (b[:, None] * y).sum(0) / sb
+        vx = float((a * ((x - mx) ** 2).sum(1)).sum()) / sa
+        vy = float((b * ((y - my) ** 2).sum(1)).sum()) / sb
+        s = np.sqrt(vx / vy) if vx > 0 and vy > 0 else 1.0
+        align = (mx, my, s)
+        y = np.ascontiguousarray(s * (y - my) + mx)
+    solving = prob.with_(y=y)
+    guide = None
+    if (opts.multiscale and prob.cost is None and warm is None
+            and max(np.count_nonzero(a), np.count_nonzero(b)) >= MULTISCALE_MIN):
+        guide, warm = _multiscale_start(solving, budget, opts)
+    budget.check("transport solve", SolverLimitReached)
+    out = _native.solve(a, b, prob.metric, x, y, prob.cost, prob.periods, prob.p, opts.threads, opts.shortlist,
+                        opts.tolerance, budget, guide, warm, input_error=TransportInputError)
+    u, v, total = out["u"], out["v"], out["cost"]
+    if align is not None:
+        mx, my, s = align
+        # |x-y|^2 = |x-y'|^2 / s + alpha_i + beta_j for y' = s (y - my) + mx.
+        xx, yy, ya = (x ** 2).sum(1), (prob.y ** 2).sum(1), (y ** 2).sum(1)
+        alpha = xx * (1.0 - 1.0 / s) - 2.0 * (x * my).sum(1) + 2.0 * (x * mx).sum(1) / s
+        beta = yy - ya / s
+        u, v = u / s + alpha, v / s + beta
+        d = x[out["source"]] - prob.y[out["target"]]
+        total = float(np.sum(out["mass"] * (d * d).sum(1)))
+    return TransportResult(out["source"], out["target"], out["mass"], total, u, v, "optimal", out["iterations"],
+                           out["rounds"], out["warm_started"])
+
+
+def _solve(prob, budget, opts, warm=None):
+    """Solve a validated problem: merge coincident points, a closed form for a side of one
+    point, normalise the coordinates, then the native solve (multiscale when large)."""
+    budget.check("transport solve", SolverLimitReached)
+    if prob.cost is None:
+        merged = _merge_coincident(prob)
+        if merged is not None:
+            small, lx, ly = merged
+            if warm is not None:
+                warm = ((warm[0] if lx is None else lx[warm[0]]), (warm[1] if ly is None else ly[warm[1]]), warm[2])
+            return _split(_solve(small, budget, opts, warm), prob, lx, ly)
+    closed = _closed_form(prob, budget)
+    if closed is not None:
+        return closed
+    scaled, factor = _normalised(prob)
+    if factor is None:
+        return _native_solve(prob, budget, opts, warm)
+    res = _native_solve(scaled, budget, opts, warm)
+    return TransportResult(res.source, res.target, res.mass, float(np.sum(res.mass * prob.costs(res.source, res.target))),
+                           res.u / factor, res.v / factor, res.status, res.iterations, res.rounds, res.warm_started)
 
 
 def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost=None,
@@ -267,29 +543,32 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
         Non-negative, finite masses. Their totals must agree to ``mass_rtol`` (no silent
         rescaling); zero masses are allowed.
     x, y : array_like, shape (n, d) and (m, d), optional
-        Points of the sources and targets (not given with ``cost``).
+        Points of the sources and targets (not given with ``cost``). Coincident points are
+        allowed (they are merged for the solve and split again).
     metric : {'sqeuclidean', 'euclidean', 'sphere', 'torus'}
         Ground cost: |x-y|^2; |x-y|^p; great-circle distance^p between unit vectors of R^d;
         wrapped distance^p on the flat torus with the given ``periods``.
     p : float
-        Exponent of the distance, >= 1 (2 for 'sqeuclidean').
-    periods : array_like, shape (d,), optional
+        Exponent of the distance, from 1 to 64 (2 for 'sqeuclidean').
+    periods : array_like, shape (d,) or scalar, optional
         Torus periods (``metric='torus'`` only).
     cost : array_like, shape (n, m), optional
         A dense cost matrix instead of points.
     max_iterations, max_seconds : int or float, optional
-        Explicit limits; reaching one raises :class:`SolverLimitReached`.
+        Limits on the pivots and on the wall time of the whole solve (the coarse levels of
+        the multiscale start included); reaching one raises :class:`SolverLimitReached`.
     mass_rtol : float
-        Allowed relative difference of the two totals.
+        Allowed relative difference of the two totals, from 0 to 1e-3.
     threads : int
         Pricing threads (0: all hardware threads).
     shortlist, tolerance : int, float
         Candidate targets per source (0: automatic) and the relative pricing tolerance
         (0: 1e-14); for experiments.
     multiscale : bool
-        For point problems of at least ``MULTISCALE_MIN`` points per side, first solve the
-        problem between k-d cells of 1-2 points; its plan refined to the points is the
-        starting basis and its duals choose the first candidate arcs (same optimum).
+        For point problems with at least ``MULTISCALE_MIN`` points on a side, first solve
+        the problem between k-d cells of 1-2 points of that side; its plan refined to the
+        points is the starting basis and its duals choose the first candidate arcs (same
+        optimum).
     warm : (source, target, mass) arrays, optional
         A feasible starting plan whose support is a forest (the solver rounds it to its
         fixed point and starts cold when it cannot use it). Replaces the multiscale start.
@@ -313,97 +592,47 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
         The problem would not fit in the available memory (estimate in the message).
     SolverLimitReached, SolverCancelled
         An explicit limit was reached, or the cancel token was set. A non-optimal plan is
-        never returned.
+        never returned, and the solver's thread has stopped when either is raised.
     """
-    a, b, metric, x, y, c, periods_arr, p = _prepare(a, b, x, y, metric, p, periods, cost)
-    sa, sb = float(a.sum()), float(b.sum())
-    if abs(sa - sb) > mass_rtol * max(sa, sb):
+    budget = Budget(progress, cancel, max_seconds, max_iterations, error=TransportInputError)
+    prob = _prepare(a, b, x, y, metric, p, periods, cost)
+    rtol = checks.number(mass_rtol, "mass_rtol", TransportInputError, low=0.0, high=MAX_MASS_RTOL)
+    sa, sb = float(prob.a.sum()), float(prob.b.sum())
+    if not (np.isfinite(sa) and np.isfinite(sb)):
+        raise TransportInputError(f"the total masses overflow float64 (sum(a) = {sa!r}, sum(b) = {sb!r})")
+    if abs(sa - sb) > rtol * max(sa, sb):
         raise TransportInputError(
             f"total masses differ: sum(a) = {sa!r}, sum(b) = {sb!r} (relative gap {abs(sa - sb) / max(sa, sb):.3g} "
-            f"> mass_rtol = {mass_rtol:g}); normalise them first")
-    for name, lim in (("max_iterations", max_iterations), ("max_seconds", max_seconds)):
-        if lim is not None and not lim > 0:
-            raise TransportInputError(f"{name} must be > 0 or None, got {lim!r}")
-    need = memory_estimate(a.shape[0], b.shape[0], 0 if x is None else x.shape[1])
+            f"> mass_rtol = {rtol:g}); normalise them first")
+    opts = _Options(checks.integer(threads, "threads", TransportInputError, low=0, high=1024),
+                    checks.integer(shortlist, "shortlist", TransportInputError, low=0, high=1_000_000),
+                    checks.number(tolerance, "tolerance", TransportInputError, low=0.0, high=1e-3, high_open=True),
+                    checks.flag(multiscale, "multiscale", TransportInputError))
+    if warm is not None:
+        warm = _as_warm(warm, prob)
+    need = memory_estimate(prob.n, prob.m, 0 if prob.x is None else prob.x.shape[1])
     have = available_memory()
     if have is not None and need > have:
         raise ResourceError(
-            f"a transport problem of {a.shape[0]} x {b.shape[0]} points needs about {need / 2**30:.2f} GiB "
+            f"a transport problem of {prob.n} x {prob.m} points needs about {need / 2**30:.2f} GiB "
             f"of solver memory, but only {have / 2**30:.2f} GiB is available")
+    return _solve(prob, budget, opts, warm)
 
-    # For |x - y|^2 the optimal plan depends only on <x_i, y_j>: translating and uniformly
-    # scaling y leaves it unchanged. Matching y's mean and spread to x's makes each
-    # source's cheapest targets good candidates even when one set is a moved copy of the
-    # other. Duals are mapped back exactly to the original cost below.
-    align = None
-    if metric == "euclidean" and p == 2 and sa > 0 and sb > 0:
-        # Sums by ufuncs, not BLAS products: OpenBLAS's threads spin for a while after a
-        # product and take a core from the solver's second thread.
-        mx, my = (a[:, None] * x).sum(0) / sa, (b[:, None] * y).sum(0) / sb
-        vx = float((a * ((x - mx) ** 2).sum(1)).sum()) / sa
-        vy = float((b * ((y - my) ** 2).sum(1)).sum()) / sb
-        s = np.sqrt(vx / vy) if vx > 0 and vy > 0 else 1.0
-        align = (mx, my, s)
-        y_solve = np.ascontiguousarray(s * (y - my) + mx)
-    else:
-        y_solve = y
 
-    guide = None
-    if (multiscale and c is None and warm is None and sa > 0 and sb > 0
-            and min(np.count_nonzero(a), np.count_nonzero(b)) >= MULTISCALE_MIN):
-        guide, warm = _multiscale_start(a, b, x, y_solve, metric, p, periods_arr, progress, cancel)
-
-    control = _native.Control()
-    outcome = {}
-
-    def work():
-        try:
-            outcome["value"] = _native.solve(a, b, metric, x, y_solve, c, periods_arr, p, max_iterations or 0,
-                                             max_seconds or 0.0, threads, shortlist, tolerance, control, guide,
-                                             warm)
-        except BaseException as exc:  # re-raised in the caller's thread
-            outcome["error"] = exc
-
-    worker = threading.Thread(target=work, name="di-transport", daemon=True)
-    worker.start()
-    while True:
-        worker.join(0.05)
-        if not worker.is_alive():
-            break
-        if cancel is not None and cancel.is_set():
-            control.cancel()
-        if progress is not None:
-            info = control.progress()
-            report(progress, "transport", None,
-                   f"{info['phase']}: {info['iterations']} pivots, {info['rounds']} pricing rounds")
-    if "error" in outcome:
-        raise outcome["error"]
-    out = outcome["value"]
-    status = out["status"]
-    if status == "input_error":
-        raise TransportInputError(out["message"])
-    if status == "out_of_memory":
-        raise ResourceError(f"the native solver ran out of memory on {a.shape[0]} x {b.shape[0]} points")
-    if status == "internal_error":  # a bug in the solver, not the caller's fault
-        raise RuntimeError(f"internal error in the native solver: {out['message']}")
-    if status == "cancelled":
-        raise SolverCancelled(f"transport solve cancelled after {out['iterations']} pivots")
-    if status in ("iteration_limit", "time_limit"):
-        raise SolverLimitReached(
-            f"transport solve stopped on its {status.replace('_', ' ')} after {out['iterations']} pivots "
-            f"(max_iterations={max_iterations}, max_seconds={max_seconds}) before reaching the optimum")
-    u, v, total = out["u"], out["v"], out["cost"]
-    if align is not None:
-        mx, my, s = align
-        # |x-y|^2 = |x-y'|^2 / s + alpha_i + beta_j for y' = s (y - my) + mx.
-        xx, yy, ya = (x ** 2).sum(1), (y ** 2).sum(1), (y_solve ** 2).sum(1)
-        alpha = xx * (1.0 - 1.0 / s) - 2.0 * (x * my).sum(1) + 2.0 * (x * mx).sum(1) / s
-        beta = yy - ya / s
-        u, v = u / s + alpha, v / s + beta
-        d = x[out["source"]] - y[out["target"]]
-        total = float(np.sum(out["mass"] * (d * d).sum(1)))
-    return TransportResult(out["source"], out["target"], out["mass"], total, u, v,
-                           status, out["iterations"], out["rounds"], out["warm_started"])
+def _as_warm(warm, prob):
+    try:
+        src, tgt, mass = warm
+    except (TypeError, ValueError):
+        raise TransportInputError("warm must be three arrays (source, target, mass)") from None
+    src = checks.array(src, "warm source", TransportInputError, ndims=(1,))
+    tgt = checks.array(tgt, "warm target", TransportInputError, ndims=(1,))
+    mass = checks.array(mass, "warm mass", TransportInputError, ndims=(1,))
+    if not src.shape == tgt.shape == mass.shape:
+        raise TransportInputError(f"warm start arrays differ in length: {src.shape}, {tgt.shape}, {mass.shape}")
+    if src.size and (src.min() < 0 or src.max() >= prob.n or tgt.min() < 0 or tgt.max() >= prob.m
+                     or (src != np.round(src)).any() or (tgt != np.round(tgt)).any() or (mass < 0).any()):
+        raise TransportInputError("warm start arcs must join a source and a target with a finite mass >= 0")
+    return src.astype(np.intp), tgt.astype(np.intp), mass
 
 
 def assign(x, y, *, metric="sqeuclidean", p=2, periods=None, **kwargs):
@@ -431,28 +660,29 @@ def assign(x, y, *, metric="sqeuclidean", p=2, periods=None, **kwargs):
     n = x.shape[0]
     ones = np.ones(n)
     res = solve(ones, ones, x, y, metric=metric, p=p, periods=periods, **kwargs)
-    perm = np.full(n, -1, dtype=np.intp)
-    perm[res.source] = res.target
-    if res.source.shape[0] != n or (perm < 0).any() or np.unique(perm).shape[0] != n:
-        raise RuntimeError("internal error: the optimal assignment plan is not a permutation")
+    perm = _permutation(res, n)
     return AssignmentResult(perm, res.cost, res.u, res.v, res.iterations)
+
+
+def _permutation(res, n):
+    """The assignment of a unit-mass plan. Coincident points split their group's plan by the
+    north-west rule, which keeps whole units; a fractional entry would be a bug."""
+    perm = np.full(n, -1, dtype=np.intp)
+    whole = np.abs(res.mass - np.round(res.mass)) <= 1e-9
+    if not whole.all() or res.source.shape[0] != n:
+        raise NativeError("the optimal assignment plan is not a permutation")
+    perm[res.source] = res.target
+    if (perm < 0).any() or np.unique(perm).shape[0] != n:
+        raise NativeError("the optimal assignment plan is not a permutation")
+    return perm
 
 
 def cost_matrix(x, y, *, metric="sqeuclidean", p=2, periods=None):
     """Dense ground-cost matrix, in numpy, for small problems and checks."""
     x = _as_points(x, "x")
     y = _as_points(y, "y")
+    metric = checks.choice(metric, "metric", TransportInputError, METRICS)
     if metric == "sqeuclidean":
-        return ((x[:, None, :] - y[None, :, :]) ** 2).sum(-1)
-    if metric == "euclidean":
-        return np.sqrt(((x[:, None, :] - y[None, :, :]) ** 2).sum(-1)) ** p
-    if metric == "sphere":
-        diff = np.linalg.norm(x[:, None, :] - y[None, :, :], axis=-1)
-        summ = np.linalg.norm(x[:, None, :] + y[None, :, :], axis=-1)
-        return (2.0 * np.arctan2(diff, summ)) ** p
-    if metric == "torus":
-        L = np.broadcast_to(np.asarray(periods, np.float64), (x.shape[1],))
-        d = np.abs(x[:, None, :] - y[None, :, :]) % L
-        d = np.minimum(d, L - d)
-        return np.sqrt((d ** 2).sum(-1)) ** p
-    raise TransportInputError(f"metric must be one of {METRICS}, got {metric!r}")
+        metric, p = "euclidean", 2
+    per = None if periods is None else np.broadcast_to(np.asarray(periods, np.float64), (x.shape[1],))
+    return pair_costs(x[:, None, :], y[None, :, :], metric, p, per)

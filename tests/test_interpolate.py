@@ -239,8 +239,7 @@ def test_native_gaussian_sum_equals_the_direct_sum(dim, offset, rng):
     cutoff = 2.0  # integer centres, sigma 1: lattice points at distance exactly 2
     d = np.linalg.norm(q[:, None, :] - centers[None], axis=-1)
     direct = np.where(d <= cutoff * sigma, np.exp(-0.5 * (d / sigma) ** 2), 0.0) @ weight
-    out, failure = _native.gaussian_sum(centers, sigma, weight, q, cutoff, "euclidean")
-    assert failure is None
+    out = _native.gaussian_sum(centers, sigma, weight, q, cutoff, "euclidean")
     assert np.abs(out - direct).max() <= 1e-13 * np.abs(weight).sum()
     on_edge = np.isclose(d, cutoff * sigma, rtol=0, atol=0).any()
     assert on_edge or offset  # the lattice really puts points on the boundary (exact at offset 0)

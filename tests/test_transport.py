@@ -132,7 +132,7 @@ def test_sphere_antipodal_and_torus_wraparound():
     (dict(a=[1.0, 1.0]), "total masses differ"),
     (dict(x=np.zeros((3, 2))), "a has 2 masses but there are 3 points"),
     (dict(y=np.zeros((2, 3))), "different dimensions"),
-    (dict(x=[[0.0, np.nan], [1.0, 1.0]]), "x has non-finite"),
+    (dict(x=[[0.0, np.nan], [1.0, 1.0]]), r"x has 1 non-finite value\(s\), the first at index \(0, 1\)"),
     (dict(p=0.5, metric="euclidean"), "p must be >= 1"),
     (dict(metric="sphere"), "not a unit vector"),
     (dict(metric="torus"), "needs periods"),
@@ -149,9 +149,9 @@ def test_bad_inputs_name_the_problem(bad, match):
 
 
 def test_bad_dense_cost_inputs():
-    with pytest.raises(tr.TransportInputError, match="cost has non-finite"):
+    with pytest.raises(tr.TransportInputError, match=r"cost has 1 non-finite value\(s\), the first at index \(0, 0\)"):
         tr.solve([1.0], [1.0], cost=[[np.nan]])
-    with pytest.raises(tr.TransportInputError, match="cost must be a non-empty 2-D"):
+    with pytest.raises(tr.TransportInputError, match="cost must be a 2-D array, got shape"):
         tr.solve([1.0], [1.0], cost=[1.0])
     with pytest.raises(tr.TransportInputError, match="not both"):
         tr.solve([1.0], [1.0], [[0.0]], [[0.0]], cost=[[1.0]])

@@ -1,5 +1,7 @@
 // The C interface (capi.h) over the solver. No Python or numpy headers: one binary serves
 // every Python, and any other caller.
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <exception>
 #include <new>
@@ -12,15 +14,17 @@
 
 #include "capi.h"
 
-int32_t di_abi_version() { return 6; }
+int32_t di_abi_version() { return 7; }
 
 void* di_control_new() { return new (std::nothrow) di::Control(); }
 void di_control_free(void* c) { delete static_cast<di::Control*>(c); }
-void di_control_cancel(void* c) { static_cast<di::Control*>(c)->cancel.store(1); }
-int64_t di_control_iterations(void* c) { return static_cast<di::Control*>(c)->iterations.load(); }
-int64_t di_control_rounds(void* c) { return static_cast<di::Control*>(c)->rounds.load(); }
-int64_t di_control_violations(void* c) { return static_cast<di::Control*>(c)->violations.load(); }
-int32_t di_control_phase(void* c) { return static_cast<di::Control*>(c)->phase.load(); }
+void di_control_cancel(void* c) {
+  if (c) static_cast<di::Control*>(c)->cancel.store(1);
+}
+int64_t di_control_iterations(void* c) { return c ? static_cast<di::Control*>(c)->iterations.load() : 0; }
+int64_t di_control_rounds(void* c) { return c ? static_cast<di::Control*>(c)->rounds.load() : 0; }
+int64_t di_control_violations(void* c) { return c ? static_cast<di::Control*>(c)->violations.load() : -1; }
+int32_t di_control_phase(void* c) { return c ? static_cast<di::Control*>(c)->phase.load() : 0; }
 
 namespace {
 
@@ -31,6 +35,24 @@ void copy_message(char* buffer, int32_t size, const char* msg) {
 }
 
 void set_error(di_result* out, const char* msg) { copy_message(out->error, out->error_size, msg); }
+
+void require(bool ok, const char* msg) {
+  if (!ok) throw di::InputError(msg);
+}
+
+// Every entry finite (and, with `nonnegative`, >= 0); a null array only when it is empty.
+void require_values(const double* v, int64_t count, const char* what, bool nonnegative = false) {
+  if (count <= 0) return;
+  if (!v) throw di::InputError(std::string(what) + ": the array is missing (null pointer)");
+  for (int64_t k = 0; k < count; ++k)
+    if (!std::isfinite(v[k]) || (nonnegative && v[k] < 0))
+      throw di::InputError(std::string(what) + (nonnegative ? " must be finite and >= 0" : " must be finite") +
+                           " (entry " + std::to_string(k) + ")");
+}
+
+// The largest point dimension any entry point accepts (far above any use; keeps n * dim
+// products and per-point buffers in range).
+constexpr int32_t kMaxDim = 4096;
 
 // The helpers' entry points: 0, or -1 (bad input), -2 (out of memory), -3 (a bug) with the
 // message in `error`.
@@ -73,6 +95,7 @@ int32_t run(Make make, const di_request* rq, di_result* out, di::Control* ctl) {
   out->warm_started = r.warm_started ? 1 : 0;
   if (r.status != di::OPTIMAL) return r.status;
   const size_t nnz = r.source.size();
+  if (static_cast<int64_t>(nnz) > out->capacity) throw std::logic_error("the plan has more entries than a basis");
   std::memcpy(out->source, r.source.data(), nnz * sizeof(int32_t));
   std::memcpy(out->target, r.target.data(), nnz * sizeof(int32_t));
   std::memcpy(out->mass, r.mass.data(), nnz * sizeof(double));
@@ -87,29 +110,47 @@ int32_t run(Make make, const di_request* rq, di_result* out, di::Control* ctl) {
 
 // Returns a di_status: see capi.h.
 int32_t di_solve(const di_request* rq, di_result* out, void* control) {
+  if (!out) return -1;  // nowhere to write a message, or a result
   try {
     auto* ctl = static_cast<di::Control*>(control);
-    if (rq->n < 1 || rq->m < 1) throw di::InputError("need at least one source and one target");
-    for (int32_t i = 0; i < rq->n; ++i)
-      if (!(rq->a[i] >= 0) || !std::isfinite(rq->a[i])) throw di::InputError("source masses must be finite and >= 0");
-    for (int32_t j = 0; j < rq->m; ++j)
-      if (!(rq->b[j] >= 0) || !std::isfinite(rq->b[j])) throw di::InputError("target masses must be finite and >= 0");
-    if (!(rq->p >= 1.0) || !std::isfinite(rq->p)) throw di::InputError("p must be finite and >= 1");
-    if (rq->guide)
-      for (int32_t j = 0; j < rq->m; ++j)
-        if (!std::isfinite(rq->guide[j])) throw di::InputError("guide heights must be finite");
-    if (rq->warm_count < 0 || (rq->warm_count > 0 && (!rq->warm_source || !rq->warm_target || !rq->warm_mass)))
-      throw di::InputError("warm start arrays are missing");
+    require(rq != nullptr, "the request is missing (null pointer)");
+    require(rq->n >= 1 && rq->m >= 1, "need at least one source and one target");
+    const int64_t need = std::max<int64_t>(int64_t(rq->n) + rq->m - 1, 1);
+    require(out->source && out->target && out->mass && out->u && out->v, "a result buffer is missing (null pointer)");
+    require(out->capacity >= need, "the result's plan buffers are smaller than n + m - 1 entries");
+    require_values(rq->a, rq->n, "source masses", true);
+    require_values(rq->b, rq->m, "target masses", true);
+    long double sa = 0.0L, sb = 0.0L;
+    for (int32_t i = 0; i < rq->n; ++i) sa += rq->a[i];
+    for (int32_t j = 0; j < rq->m; ++j) sb += rq->b[j];
+    require(std::isfinite(static_cast<double>(sa)) && std::isfinite(static_cast<double>(sb)), "total masses overflow");
+    require(std::fabs(static_cast<double>(sa - sb)) <= 1e-6 * static_cast<double>(std::max(sa, sb)),
+            "source and target masses must have the same total (to 1e-6 relative)");
+    require(std::isfinite(rq->p) && rq->p >= 1.0 && rq->p <= 64.0, "p must be finite, from 1 to 64");
+    require(rq->max_iterations >= 0, "max_iterations must be >= 0");
+    require(std::isfinite(rq->max_seconds) && rq->max_seconds >= 0, "max_seconds must be finite and >= 0");
+    require(rq->threads >= 0 && rq->threads <= 1024, "threads must be from 0 to 1024");
+    require(rq->shortlist >= 0 && rq->shortlist <= 1000000, "shortlist must be from 0 to 1000000");
+    require(std::isfinite(rq->tolerance) && rq->tolerance >= 0 && rq->tolerance < 1e-3,
+            "tolerance must be finite, >= 0 and < 1e-3");
+    if (rq->guide) require_values(rq->guide, rq->m, "guide heights");
+    require(rq->warm_count >= 0 && rq->warm_count <= int64_t(rq->n) * rq->m, "warm_count must be from 0 to n * m");
+    require(rq->warm_count == 0 || (rq->warm_source && rq->warm_target && rq->warm_mass), "warm start arrays are missing");
+    require_values(rq->warm_mass, rq->warm_count, "warm start masses", true);
+    if (rq->metric != DI_DENSE) {
+      require(rq->dim >= 1 && rq->dim <= kMaxDim, "point dimension must be from 1 to 4096");
+      require_values(rq->x, int64_t(rq->n) * rq->dim, "source points");
+      require_values(rq->y, int64_t(rq->m) * rq->dim, "target points");
+    }
     switch (rq->metric) {
       case DI_DENSE: {
-        if (!rq->cost) throw di::InputError("dense metric needs a cost matrix");
+        require_values(rq->cost, int64_t(rq->n) * rq->m, "the cost matrix");
         auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
           return di::DenseCost(rq->cost, rq->m, si, tj);
         };
         return run<di::DenseCost>(make, rq, out, ctl);
       }
       case DI_EUCLIDEAN: {
-        if (!rq->x || !rq->y || rq->dim < 1) throw di::InputError("euclidean metric needs points");
         if (rq->dim == 2) {
           auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
             return di::EuclideanCost<2>(rq->x, rq->y, 2, rq->p, si, tj);
@@ -128,16 +169,22 @@ int32_t di_solve(const di_request* rq, di_result* out, void* control) {
         return run<di::EuclideanCost<0>>(make, rq, out, ctl);
       }
       case DI_SPHERE: {
-        if (!rq->x || !rq->y || rq->dim < 2) throw di::InputError("sphere metric needs unit vectors");
+        require(rq->dim >= 2, "sphere points must be unit vectors of R^d, d >= 2");
+        for (const auto& side : {std::make_pair(rq->x, rq->n), std::make_pair(rq->y, rq->m)})
+          for (int64_t k = 0; k < side.second; ++k) {
+            double norm2 = 0.0;
+            for (int32_t d = 0; d < rq->dim; ++d) norm2 += side.first[k * rq->dim + d] * side.first[k * rq->dim + d];
+            require(std::fabs(norm2 - 1.0) <= 4e-6, "sphere points must be unit vectors (norm 1 to 2e-6)");
+          }
         auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
           return di::SphereCost(rq->x, rq->y, rq->dim, rq->p, si, tj);
         };
         return run<di::SphereCost>(make, rq, out, ctl);
       }
       case DI_TORUS: {
-        if (!rq->x || !rq->y || !rq->periods || rq->dim < 1) throw di::InputError("torus metric needs points and periods");
+        require(rq->periods != nullptr, "torus metric needs periods");
         for (int32_t d = 0; d < rq->dim; ++d)
-          if (!(rq->periods[d] > 0) || !std::isfinite(rq->periods[d])) throw di::InputError("torus periods must be finite and > 0");
+          require(std::isfinite(rq->periods[d]) && rq->periods[d] > 0, "torus periods must be finite and > 0");
         auto make = [&](const std::vector<int32_t>& si, const std::vector<int32_t>& tj) {
           return di::TorusCost(rq->x, rq->y, rq->dim, rq->periods, rq->p, si, tj);
         };
@@ -162,11 +209,27 @@ int32_t di_solve(const di_request* rq, di_result* out, void* control) {
 
 int32_t di_gaussian_sum(const di_gauss_request* rq, double* out, char* error, int32_t error_size) {
   return guarded("the gaussian sum", error, error_size, [&] {
-    if (rq->kernels < 0 || rq->points < 0 || !(rq->cutoff > 0) || (rq->metric != DI_EUCLIDEAN && rq->metric != DI_SPHERE))
-      throw di::InputError("gaussian sum: bad sizes, cutoff or metric");
-    for (int64_t i = 0; i < rq->kernels; ++i)
-      if (!(rq->sigma[i] > 0) || !std::isfinite(rq->sigma[i]) || !std::isfinite(rq->weight[i]))
-        throw di::InputError("gaussian sum: widths must be finite and > 0, weights finite");
+    require(rq != nullptr, "gaussian sum: the request is missing (null pointer)");
+    require(rq->kernels >= 0 && rq->points >= 0, "gaussian sum: negative kernel or point count");
+    require(rq->metric == DI_EUCLIDEAN || rq->metric == DI_SPHERE, "gaussian sum: metric must be euclidean or sphere");
+    require(rq->dim >= 1 && rq->dim <= 8, "gaussian sum: dimension must be from 1 to 8");
+    require(rq->query_dim == rq->dim, "gaussian sum: the query points' dimension differs from the kernels'");
+    require(rq->metric != DI_SPHERE || rq->dim == 3, "gaussian sum: sphere points must be 3-D unit vectors");
+    require(std::isfinite(rq->cutoff) && rq->cutoff > 0 && rq->cutoff <= 1e3, "gaussian sum: cutoff must be in (0, 1000]");
+    require(rq->threads >= 0 && rq->threads <= 1024, "gaussian sum: threads must be from 0 to 1024");
+    require(out != nullptr || rq->points == 0, "gaussian sum: the output array is missing (null pointer)");
+    require_values(rq->centers, rq->kernels * rq->dim, "gaussian sum: kernel centres");
+    require_values(rq->weight, rq->kernels, "gaussian sum: kernel weights");
+    require_values(rq->query, rq->points * rq->dim, "gaussian sum: query points");
+    require_values(rq->sigma, rq->kernels, "gaussian sum: kernel widths", true);
+    for (int64_t i = 0; i < rq->kernels; ++i)  // 1 / (2 sigma^2) and cutoff * sigma stay finite
+      require(rq->sigma[i] >= 1e-150 && rq->sigma[i] <= 1e150, "gaussian sum: kernel widths must be in [1e-150, 1e150]");
+    // The query grid spans the points' extent: it must be finite.
+    for (int d = 0; d < rq->dim; ++d) {
+      double lo = INFINITY, hi = -INFINITY;
+      for (int64_t q = 0; q < rq->points; ++q) lo = std::min(lo, rq->query[q * rq->dim + d]), hi = std::max(hi, rq->query[q * rq->dim + d]);
+      require(rq->points == 0 || std::isfinite(hi - lo), "gaussian sum: the query points' extent overflows");
+    }
     di::GaussRequest g{rq->dim, rq->metric == DI_SPHERE, rq->kernels, rq->points, rq->centers, rq->sigma,
                        rq->weight, rq->query, rq->cutoff, rq->threads};
     di::gaussian_sum(g, out);
@@ -176,20 +239,29 @@ int32_t di_gaussian_sum(const di_gauss_request* rq, double* out, char* error, in
 int32_t di_kd_cells(const double* points, int64_t count, int32_t dim, int32_t rounds, int64_t* labels, char* error,
                     int32_t error_size) {
   return guarded("the k-d cells", error, error_size, [&] {
-    if (count < 0 || dim < 1 || rounds < 0 || rounds > 62) throw di::InputError("k-d cells: bad count, dimension or rounds");
+    require(count >= 0 && dim >= 1 && dim <= kMaxDim && rounds >= 0 && rounds <= 62,
+            "k-d cells: bad count, dimension or rounds");
+    require(labels != nullptr || count == 0, "k-d cells: the labels array is missing (null pointer)");
+    require_values(points, count * dim, "k-d cells: points");
     di::kd_cell_labels(points, count, dim, rounds, labels);
   });
 }
 
 int32_t di_north_west(int64_t na, const int64_t* cell_a, const double* key_a, const double* mass_a, int64_t nb,
-                      const int64_t* cell_b, const double* key_b, const double* mass_b, int64_t cells, int64_t* out_a,
-                      int64_t* out_b, double* out_mass, int64_t* count, char* error, int32_t error_size) {
+                      const int64_t* cell_b, const double* key_b, const double* mass_b, int64_t cells, int64_t capacity,
+                      int64_t* out_a, int64_t* out_b, double* out_mass, int64_t* count, char* error, int32_t error_size) {
   return guarded("the north-west rule", error, error_size, [&] {
-    if (na < 0 || nb < 0 || cells < 0) throw di::InputError("north-west rule: negative sizes");
-    for (int64_t i = 0; i < na; ++i)
-      if (cell_a[i] < 0 || cell_a[i] >= cells) throw di::InputError("north-west rule: a cell index of list A is out of range");
-    for (int64_t j = 0; j < nb; ++j)
-      if (cell_b[j] < 0 || cell_b[j] >= cells) throw di::InputError("north-west rule: a cell index of list B is out of range");
+    require(na >= 0 && nb >= 0 && cells >= 0 && cells <= (int64_t(1) << 40), "north-west rule: bad sizes");
+    require(count != nullptr, "north-west rule: the count is missing (null pointer)");
+    require(capacity >= na + nb, "north-west rule: the output arrays hold fewer than na + nb pieces");
+    require((out_a && out_b && out_mass) || na + nb == 0, "north-west rule: an output array is missing (null pointer)");
+    require((cell_a != nullptr || na == 0) && (cell_b != nullptr || nb == 0), "north-west rule: a cell array is missing");
+    require_values(key_a, na, "north-west rule: keys of list A");
+    require_values(key_b, nb, "north-west rule: keys of list B");
+    require_values(mass_a, na, "north-west rule: masses of list A", true);
+    require_values(mass_b, nb, "north-west rule: masses of list B", true);
+    for (int64_t i = 0; i < na; ++i) require(cell_a[i] >= 0 && cell_a[i] < cells, "north-west rule: a cell index of list A is out of range");
+    for (int64_t j = 0; j < nb; ++j) require(cell_b[j] >= 0 && cell_b[j] < cells, "north-west rule: a cell index of list B is out of range");
     *count = di::north_west_cells(na, cell_a, key_a, mass_a, nb, cell_b, key_b, mass_b, cells, out_a, out_b, out_mass);
   });
 }

@@ -24,7 +24,10 @@ extern "C" {
  * distance^p between unit vectors of R^dim, or the wrapped distance^p on a flat torus. */
 enum di_metric { DI_DENSE = 0, DI_EUCLIDEAN = 1, DI_SPHERE = 2, DI_TORUS = 3 };
 
-/* Return values of di_solve: a status (>= 0), or an error with a message in result.error. */
+/* Return values of di_solve: a status (>= 0), or an error with a message in result.error.
+ * Every entry point checks its arguments first (null pointers, counts, dimensions, declared
+ * capacities, finite values) and returns DI_INPUT_ERROR for anything it cannot use: no
+ * argument values make it read or write outside the arrays as their sizes are declared. */
 enum di_status {
   DI_OPTIMAL = 0,          /* solved; the result holds the plan, its cost and certified duals */
   DI_ITERATION_LIMIT = 1,  /* stopped at max_iterations pivots (no plan returned) */
@@ -61,9 +64,10 @@ struct di_request {
 };
 
 struct di_result {
-  int32_t* source;          /* capacity n + m - 1 (at least 1): plan entry k moves */
-  int32_t* target;          /*   mass[k] from source[k] to target[k] */
+  int32_t* source;          /* plan entry k moves mass[k] from source[k] to target[k] */
+  int32_t* target;
   double* mass;
+  int64_t capacity;         /* entries each of source, target, mass holds: >= max(n + m - 1, 1) */
   double* u;                /* n source duals */
   double* v;                /* m target duals: u_i + v_j <= c_ij for all pairs, = on the plan */
   int64_t nnz;              /* plan entries written */
@@ -85,17 +89,19 @@ struct di_gauss_request {
   const double* centers;    /* kernels * dim */
   const double* sigma;      /* kernels, > 0 */
   const double* weight;     /* kernels (any normalisation folded in) */
-  const double* query;      /* points * dim */
+  const double* query;      /* points * query_dim */
+  int32_t query_dim;        /* must equal dim (the call refuses otherwise) */
   double cutoff;            /* > 0 */
   int32_t threads;          /* 0: all hardware threads */
 };
 
-/* 6 for this layout of di_request/di_result/di_gauss_request, di_kd_cells and di_north_west;
+/* 7 for this layout of di_request/di_result/di_gauss_request, di_kd_cells and di_north_west;
  * callers check it first. */
 DI_API int32_t di_abi_version(void);
 
 /* A control block for one solve at a time: cancel flag and progress counters, safe to use
- * from another thread while di_solve runs. Null when out of memory. */
+ * from another thread while di_solve runs. Null when out of memory. The accessors ignore a
+ * null control (and return 0 / -1). di_solve accepts a null control (no cancel, no progress). */
 DI_API void* di_control_new(void);
 DI_API void di_control_free(void* control);
 DI_API void di_control_cancel(void* control);
@@ -111,7 +117,8 @@ DI_API int32_t di_solve(const struct di_request* request, struct di_result* resu
 /* 0, or DI_INPUT_ERROR / DI_OUT_OF_MEMORY / DI_INTERNAL_ERROR with a message in `error`. */
 DI_API int32_t di_gaussian_sum(const struct di_gauss_request* request, double* out, char* error, int32_t error_size);
 
-/* The k-d cells of a multiscale level (the points of one side, count * dim, row-major):
+/* The k-d cells of a multiscale level (the points of one side, count * dim, row-major,
+ * finite):
  * `rounds` times every cell is split at its median along its widest extent, the lower half
  * taking floor(cell size / 2) points and ties keeping their earlier order. labels[k]
  * receives the cell of point k (0 .. cells - 1, cells in split order). 0, or
@@ -122,12 +129,13 @@ DI_API int32_t di_kd_cells(const double* points, int64_t count, int32_t dim, int
 /* The north-west corner rule in every cell at once (the refinement of a coarse plan): per
  * cell, list A (na entries: cell, key, mass) against list B (nb entries), each ordered by
  * key, B's masses rescaled to A's total in the cell. Writes up to na + nb pieces (index into
- * A, index into B, mass > 0) and their number into *count. Cells in [0, cells). 0, or
- * DI_INPUT_ERROR / DI_OUT_OF_MEMORY with a message in `error`. */
+ * A, index into B, mass > 0) and their number into *count; `capacity` is what out_a, out_b
+ * and out_mass hold (at least na + nb). Cells in [0, cells); keys and masses finite, masses
+ * >= 0. 0, or DI_INPUT_ERROR / DI_OUT_OF_MEMORY with a message in `error`. */
 DI_API int32_t di_north_west(int64_t na, const int64_t* cell_a, const double* key_a, const double* mass_a,
                              int64_t nb, const int64_t* cell_b, const double* key_b, const double* mass_b,
-                             int64_t cells, int64_t* out_a, int64_t* out_b, double* out_mass, int64_t* count,
-                             char* error, int32_t error_size);
+                             int64_t cells, int64_t capacity, int64_t* out_a, int64_t* out_b, double* out_mass,
+                             int64_t* count, char* error, int32_t error_size);
 
 #ifdef __cplusplus
 }

@@ -171,6 +171,10 @@ class TransportSimplex {
     threads_ = opt.threads > 0 ? opt.threads : std::max(1u, std::thread::hardware_concurrency());
     cost_scale_ = std::max(c_.upper_bound(), std::numeric_limits<double>::min());
     if (!std::isfinite(cost_scale_)) throw InputError("costs must be finite");
+    // Potentials are sums of costs along tree paths of up to n + m arcs, and the artificial
+    // arcs cost twice the largest: both must stay finite.
+    if (cost_scale_ > std::numeric_limits<double>::max() / (8.0 * (static_cast<double>(ns) + mt + 1)))
+      throw InputError("the largest cost times (n + m) overflows the dual potentials; rescale the costs");
     // Any M above the largest cost drives the artificial flow out (a root path i->root->j
     // can always be replaced by the arc i->j); a small M keeps the potentials accurate.
     big_m_ = 2.0 * cost_scale_;

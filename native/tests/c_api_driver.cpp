@@ -39,7 +39,7 @@ static int32_t run(const Api& api, di_request& rq, double* cost, int64_t* nnz, b
   const int cap = rq.n + rq.m > 1 ? rq.n + rq.m - 1 : 1;
   std::vector<int32_t> src(cap), tgt(cap);
   std::vector<double> mass(cap), u(rq.n > 0 ? rq.n : 1), v(rq.m > 0 ? rq.m : 1);
-  di_result out = {src.data(), tgt.data(), mass.data(), u.data(), v.data(), 0, 0.0, 0, 0, 0, err, err_size};
+  di_result out = {src.data(), tgt.data(), mass.data(), cap, u.data(), v.data(), 0, 0.0, 0, 0, 0, err, err_size};
   void* control = api.control_new();
   if (cancel) api.control_cancel(control);
   const int32_t status = api.solve(&rq, &out, control);
