@@ -13,6 +13,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 
 from ..core import defaults, envmap, stipple
 from ..core.errors import EnvmapError, InputError, StippleError
+from ..core.progress import Budget
 from . import jobs, prefs, props, scene_data, stipples, sun_lamps
 
 # Operator property -> the scene setting it defaults to.
@@ -79,6 +80,36 @@ class LoadingOperator(jobs.JobOperator):
             images.release()
 
 
+def _map_path(filepath):
+    """The absolute path of a map file, refused (by name) when missing or not EXR/HDR."""
+    path = bpy.path.abspath(filepath)
+    if not path or not os.path.isfile(path):
+        raise EnvmapError(f"file not found: {path or '(no file chosen)'}")
+    if os.path.splitext(path)[1].lower() not in props.MAP_EXTENSIONS:
+        raise EnvmapError(f"{path}: environment maps are .exr or .hdr files")
+    return path
+
+
+def _summary(source, name, budget, concentrated, solid_angle=defaults.CONCENTRATED_SOLID_ANGLE):
+    """A map summarised in the worker thread (no bpy). ``source``: a file path, read there
+    (its pixels are dropped as soon as its cells and concentrated light are known, so two 8k
+    maps never sit in memory together), or pixels Blender read (see _map_source)."""
+    pixels = envmap.load(source, dtype=None) if isinstance(source, str) else source
+    return envmap.summarize(pixels, name, solid_angle=solid_angle, concentrated=concentrated,
+                            **budget.forward(f"reading {name}"))
+
+
+def _map_source(loader, path):
+    """(Blender image, what _summary reads). A map Blender shows as scene-linear Rec.709 (what
+    HDRIs are) is read from its file in the worker; one it converts from another colour space
+    (Blender 5 honours a file's colour metadata: ACEScg, sRGB ...) is read through Blender,
+    so the lamps carry exactly the light the world shows."""
+    img = loader.datablock(path, EnvmapError)
+    if scene_data.reads_linear(img):
+        return img, path
+    return img, loader.load(path, EnvmapError)[1][..., :3]
+
+
 class DI_OT_envmap_to_lights(LoadingOperator, bpy.types.Operator):
     """Split an environment map into sun lamps that carry all of its energy (the active map
     of the list when run from the panel; a file browser from a menu or search)"""
@@ -94,18 +125,24 @@ class DI_OT_envmap_to_lights(LoadingOperator, bpy.types.Operator):
 
     def prepare(self, context):
         _settings_fill(self, context, {"count": "light_count", "mode": "light_mode"})
-        _, pixels = self._loader().load(self.filepath, EnvmapError)
-        path = bpy.path.abspath(self.filepath)
-        rgb, self._warnings = envmap.validate(pixels[..., :3], path)
-        count, mode = self.count, self.mode
-        return lambda progress, cancel: envmap.extract_lights(rgb, count, mode, name=path, progress=progress,
-                                                              cancel=cancel)
+        path = _map_path(self.filepath)
+        _, source = _map_source(self._loader(), path)
+        self._images.release()  # only the pixels are needed
+        count, mode, limit, name = self.count, self.mode, prefs.time_limit(context), os.path.basename(path)
+        self._warnings = []
+
+        def work(progress, cancel):
+            budget = Budget(progress, cancel, limit)
+            summary = _summary(source, name, budget, concentrated=False)
+            self._warnings = summary.warnings
+            return envmap.extract_lights(summary, count, mode, name=path, **budget.forward("light extraction"))
+
+        return work
 
     def finish(self, context, lights):
         name = os.path.basename(self.filepath)
         coll = sun_lamps.build_lamps(context.scene, envmap.LightPaths.still(lights), None,
                                      scene_data.ROLE_MAP_LIGHTS, "DI Map Lights", f"{lights.count} lamps from {name}")
-        self._images.release()
         note = _other_lamps_note(context, scene_data.ROLE_MAP_LIGHTS)
         return _with_warnings(f"{lights.count} sun lamps from {name} in '{coll.name}'{note}", self._warnings)
 
@@ -133,17 +170,14 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
     def prepare(self, context):
         _settings_fill(self, context, LIGHT_SETTINGS)
         frames, paths = _keys(context.scene.di_settings.envmaps, "environment maps")
+        paths = [_map_path(p) for p in paths]
         loader = self._loader()
-        loaded = [loader.load(p, EnvmapError) for p in paths]
-        cleaned = [envmap.validate(px[..., :3], p) for (_, px), p in zip(loaded, paths)]
-        self._warnings = [w for _, ws in cleaned for w in ws]
-        self._frames, self._paths = frames, paths
-        self._blender_images = [img for img, _ in loaded]
+        self._maps, sources = zip(*(_map_source(loader, p) for p in paths))
+        self._frames, self._paths, self._warnings = frames, paths, []
         count, mode, limit = self.count, self.mode, prefs.time_limit(context)
         hybrid, solid_angle = self.hybrid, self.hybrid_solid_angle
         shows_sky = self.set_world or hybrid
         sun_discs = shows_sky and self.visible_sky in ("SUN_DISCS", "MOVING_SKY")
-        maps = [rgb for rgb, _ in cleaned]
         names = [os.path.basename(p) for p in paths]
         folder = None
         if shows_sky and self.visible_sky == "MOVING_SKY":
@@ -152,25 +186,28 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
             base = os.path.splitext(bpy.data.filepath)[0]
             folder = self._sky_folder = base + "_di_sky"
             self._sky_partial = folder + ".partial"
-            height = min(512, maps[0].shape[0])
             if os.path.exists(self._sky_partial):
                 shutil.rmtree(self._sky_partial)
             os.makedirs(self._sky_partial)
 
         def work(progress, cancel):
-            sources = maps
-            if hybrid:  # only the concentrated part becomes lamps; the rest stays in the world
-                sources = [envmap.split_concentrated(px, solid_angle, name=n)[0] for px, n in zip(maps, names)]
-            sets = [envmap.extract_lights(px, count, mode, name=name, progress=progress, cancel=cancel)
-                    for px, name in zip(sources, names)]
-            lamps = envmap.interpolate_sequence(sets, max_seconds=limit, progress=progress, cancel=cancel)
+            budget = Budget(progress, cancel, limit)
+            concentrated = hybrid or sun_discs
+            summaries = [_summary(src, name, budget, concentrated, solid_angle) for src, name in zip(sources, names)]
+            self._warnings = [w for s in summaries for w in s.warnings]
+            # Hybrid: only the concentrated part becomes lamps; the rest stays in the world.
+            parts = [s.concentrated_grid if hybrid else s for s in summaries]
+            sets = [envmap.extract_lights(part, count, mode, name=name, **budget.forward("light extraction"))
+                    for part, name in zip(parts, names)]
+            lamps = envmap.interpolate_sequence(sets, **budget.forward("light interpolation"))
             sky = None
-            if sun_discs or hybrid:
-                sky = envmap.visible_sun(maps, solid_angle=solid_angle, names=names, max_seconds=limit,
-                                         progress=progress, cancel=cancel)
+            if concentrated:
+                sky = envmap.visible_sun(summaries, solid_angle=solid_angle, names=names,
+                                         **budget.forward("visible sun"))
             if folder is not None:  # the residual skies move too: one EXR per frame, written aside
-                for frame, img in envmap.sky_frames(sky.residuals, frames, height, 2 * height, names=names,
-                                                    progress=progress, cancel=cancel):
+                height = min(512, summaries[0].height)
+                for frame, img in envmap.sky_frames(summaries, frames, height, 2 * height, names=names,
+                                                    **budget.forward("sky frames")):
                     envmap.save_exr(os.path.join(self._sky_partial, f"sky_{frame:04d}.exr"), img)
             return lamps, sky
 
@@ -194,29 +231,21 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
             os.replace(self._sky_partial, self._sky_folder)
             sequence = sun_lamps.sky_sequence(os.path.join(self._sky_folder, f"sky_{frames[0]:04d}.exr"), frames)
         summary = f"{paths.lamps} lamps, {len(frames)} maps, frames {frames[0]}-{frames[-1]}"
-        residuals = []
         try:
             coll = sun_lamps.build_lamps(context.scene, paths, frames, scene_data.ROLE_LAMPS, "DI Sun Lamps", summary,
                                          glossy=discs is None)
-            # Residual skies as images: the hybrid world lights with them, and the camera sees
-            # them under the discs unless the moving sky's frames replace them.
-            if sky is not None and (self.hybrid or (discs is not None and sequence is None)):
-                residuals = [sun_lamps.residual_image(f"DI Residual {os.path.basename(n)}", r)
-                             for n, r in zip(self._paths, sky.residuals)]
             if self.hybrid or self.set_world:
-                camera = residuals if discs is not None else self._blender_images
-                sun_lamps.build_world(context.scene, frames, camera, lighting_images=residuals if self.hybrid else None,
-                                      discs=discs, camera_sequence=sequence)
+                # The world shows the user's own maps: the residual sky (each pixel's luminance
+                # capped at its map's tau) is formed in the shader, so nothing is written.
+                camera_taus = sky.taus if discs is not None else None
+                sun_lamps.build_world(context.scene, frames, self._maps, camera_taus=camera_taus,
+                                      lighting_taus=sky.taus if self.hybrid else None, discs=discs,
+                                      camera_sequence=sequence)
         except BaseException:
-            for img in residuals + ([sequence] if sequence is not None else []):
-                if img.name in bpy.data.images and img.users == 0:
-                    bpy.data.images.remove(img)
+            if sequence is not None and sequence.name in bpy.data.images and sequence.users == 0:
+                bpy.data.images.remove(sequence)
             raise
-        world_uses_maps = (self.hybrid or self.set_world) and discs is None and sequence is None
-        self._images.release(self._blender_images if world_uses_maps else ())
-        for img in residuals:  # residuals the world does not use (hybrid off, cross-fade view)
-            if img.users == 0:
-                bpy.data.images.remove(img)
+        self._images.release(self._maps if self.hybrid or self.set_world else ())
         kind = "hybrid: lamps for the concentrated light, residual maps in the world" if self.hybrid else "lamps"
         if discs is not None:
             kind += f"; the camera sees {discs.lamps} moving sun disc{'s' if discs.lamps > 1 else ''}"

@@ -104,6 +104,16 @@ def restore_names(ids):
                 target.name = want
 
 
+# Colour spaces Blender reads a file's values in unchanged (scene-linear Rec.709, or data).
+LINEAR_SPACES = {"Linear Rec.709", "Linear", "Non-Color", "Raw"}
+
+
+def reads_linear(img):
+    """True when Blender uses the image's file values as they are (no colour conversion)."""
+    settings = img.colorspace_settings
+    return settings.name in LINEAR_SPACES or bool(getattr(settings, "is_data", False))
+
+
 class LoadedImages:
     """Images an operator loads to read pixels: the ones it created (not the user's, not
     already loaded) are removed again unless kept, and all of them on a failure."""
@@ -134,6 +144,21 @@ class LoadedImages:
             rgb = px[..., :3] if img.channels >= 3 else np.repeat(px[..., :1], 3, -1)
             px = np.concatenate([rgb, np.ones((h, w, 1), np.float32)], axis=-1)
         return img, np.ascontiguousarray(px)
+
+    def datablock(self, path, error):
+        """Blender's image of a file, for a world or material to use: its pixels are not
+        read (Blender decodes them when it renders)."""
+        path = bpy.path.abspath(path)
+        if not os.path.isfile(path):
+            raise error(f"file not found: {path}")
+        before = set(bpy.data.images)
+        try:
+            img = bpy.data.images.load(path, check_existing=True)
+        except RuntimeError as exc:
+            raise error(f"{path}: Blender cannot read this image ({exc})") from exc
+        if img not in before:
+            self.created.append(img)
+        return img
 
     def release(self, keep=()):
         """Remove what we created, except images in ``keep``."""

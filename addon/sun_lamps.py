@@ -71,28 +71,40 @@ def build_lamps(scene, paths, frames, role, name, summary="", glossy=True):
     return scene_data.replace_collection(scene, role, name, lamps, summary)
 
 
-def residual_image(name, pixels):
-    """A float image holding a residual map (top row first), packed into the .blend as EXR
-    so a render farm without the add-on or the source files renders it the same."""
-    h, w = pixels.shape[:2]
-    img = scene_data.tag(bpy.data.images.new(name, w, h, alpha=False, float_buffer=True), scene_data.ROLE_RESIDUAL)
-    rgba = np.ones((h, w, 4), np.float32)
-    rgba[..., :3] = pixels[::-1]  # Blender rows are bottom-up
-    img.pixels.foreach_set(rgba.ravel())
-    img.file_format = "OPEN_EXR"
-    img.pack()
-    return img
+def _capped(nt, color, tau):
+    """The residual sky of a map from the map itself: its colour times min(1, tau / its
+    luminance) (envmap.capped; Blender's Divide gives 0 for a black pixel, whose colour is 0)."""
+    lum = nt.nodes.new("ShaderNodeVectorMath")
+    lum.operation = "DOT_PRODUCT"
+    nt.links.new(color, lum.inputs[0])
+    lum.inputs[1].default_value = tuple(float(c) for c in envmap.LUMA)
+    ratio = nt.nodes.new("ShaderNodeMath")
+    ratio.operation = "DIVIDE"
+    ratio.inputs[0].default_value = float(tau)
+    nt.links.new(lum.outputs["Value"], ratio.inputs[1])
+    scale = nt.nodes.new("ShaderNodeMath")
+    scale.operation = "MINIMUM"
+    nt.links.new(ratio.outputs[0], scale.inputs[0])
+    scale.inputs[1].default_value = 1.0
+    out = nt.nodes.new("ShaderNodeVectorMath")
+    out.operation = "SCALE"
+    out.name = out.label = "DI Residual sky"
+    nt.links.new(color, out.inputs[0])
+    nt.links.new(scale.outputs[0], out.inputs["Scale"])
+    return out.outputs["Vector"]
 
 
-def _crossfade(nt, coord, images, frames, action):
-    """Background shaders of each image, mixed over the key frames; returns the shader socket."""
+def _crossfade(nt, coord, images, frames, action, taus=None):
+    """Background shaders of each image (its residual sky where ``taus`` gives its cap),
+    mixed over the key frames; returns the shader socket."""
     current = None
     for k, img in enumerate(images):
         tex = nt.nodes.new("ShaderNodeTexEnvironment")
         tex.image = img
         nt.links.new(coord.outputs["Generated"], tex.inputs["Vector"])
         bg = nt.nodes.new("ShaderNodeBackground")
-        nt.links.new(tex.outputs["Color"], bg.inputs["Color"])
+        color = tex.outputs["Color"] if taus is None else _capped(nt, tex.outputs["Color"], taus[k])
+        nt.links.new(color, bg.inputs["Color"])
         if current is None:
             current = bg.outputs["Background"]
             continue
@@ -210,15 +222,14 @@ def _sequence(nt, coord, img, frames):
     return bg.outputs["Background"]
 
 
-def build_world(scene, frames, camera_images, lighting_images=None, discs=None, camera_sequence=None):
-    """A world of our own. Camera rays see ``camera_images`` cross-faded over the key frames
-    (or ``camera_sequence``, an image sequence of in-between skies) and, with ``discs``
-    (envmap.LightPaths of the maps' concentrated light), the moving sun discs on top; glossy
-    rays then see the same (the lamps are hidden from them). All other rays see black, so the
-    lamps alone light the scene, or with ``lighting_images`` (hybrid lighting) the residual
-    maps, cross-faded the same way."""
-    if camera_sequence is not None:
-        camera_images = []
+def build_world(scene, frames, maps, camera_taus=None, lighting_taus=None, discs=None, camera_sequence=None):
+    """A world of our own over the user's ``maps`` (Blender images, one per key). Camera rays
+    see the maps cross-faded over the key frames, each capped at its ``camera_taus`` (the
+    residual sky; None: the maps as they are), or ``camera_sequence`` (an image sequence of
+    in-between skies), and, with ``discs`` (envmap.LightPaths of the maps' concentrated
+    light), the moving sun discs on top; glossy rays then see the same (the lamps are hidden
+    from them). All other rays see black, so the lamps alone light the scene, or with
+    ``lighting_taus`` (hybrid lighting) the residual maps, cross-faded the same way."""
     world = scene_data.tag(bpy.data.worlds.new("DI World"), scene_data.ROLE_WORLD)
     try:
         nt = keys.ensure_nodes(world)
@@ -228,7 +239,7 @@ def build_world(scene, frames, camera_images, lighting_images=None, discs=None, 
         if camera_sequence is not None:
             current = _sequence(nt, coord, camera_sequence, frames)
         else:
-            current = _crossfade(nt, coord, camera_images, frames, "DI World keys")
+            current = _crossfade(nt, coord, maps, frames, "DI World keys", camera_taus)
         if discs is not None:
             direction = nt.nodes.new("ShaderNodeVectorMath")
             direction.operation = "NORMALIZE"
@@ -239,8 +250,8 @@ def build_world(scene, frames, camera_images, lighting_images=None, discs=None, 
             nt.links.new(current, add.inputs[0])
             nt.links.new(sun.outputs["Background"], add.inputs[1])
             current = add.outputs["Shader"]
-        if lighting_images:
-            other = _crossfade(nt, coord, lighting_images, frames, "DI World keys")
+        if lighting_taus is not None:
+            other = _crossfade(nt, coord, maps, frames, "DI World keys", lighting_taus)
         else:
             black = nt.nodes.new("ShaderNodeBackground")
             black.inputs["Strength"].default_value = 0.0
@@ -272,10 +283,10 @@ def build_world(scene, frames, camera_images, lighting_images=None, discs=None, 
                 bpy.data.actions.remove(action)
         bpy.data.worlds.remove(old)
     scene_data.restore_names([world, nt])
-    # Residual images of earlier runs that nothing uses any more; the new ones get their names.
+    # Sky sequences of earlier runs that nothing uses any more; the new one gets its name.
     for img in list(bpy.data.images):
         if scene_data.owned(img, scene_data.ROLE_RESIDUAL) and img.users == 0:
             bpy.data.images.remove(img)
-    shown = [*camera_images, *(lighting_images or []), *([camera_sequence] if camera_sequence is not None else [])]
-    scene_data.restore_names([img for img in shown if scene_data.owned(img)])
+    if camera_sequence is not None:
+        scene_data.restore_names([camera_sequence])
     return world

@@ -42,10 +42,16 @@ def number(value, name, error, *, low=None, high=None, low_open=False, high_open
     v = float(value)
     if not np.isfinite(v):
         raise error(f"{name} must be finite, got {value!r}")
-    if low is not None and (v <= low if low_open else v < low):
-        raise error(f"{name} must be {'>' if low_open else '>='} {low:g}, got {value!r}")
-    if high is not None and (v >= high if high_open else v > high):
-        raise error(f"{name} must be {'<' if high_open else '<='} {high:g}, got {value!r}")
+    below = low is not None and (v <= low if low_open else v < low)
+    above = high is not None and (v >= high if high_open else v > high)
+    if below or above:
+        if low is not None and high is not None:
+            span = f"in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+        elif low is not None:
+            span = f"{'>' if low_open else '>='} {low:g}"
+        else:
+            span = f"{'<' if high_open else '<='} {high:g}"
+        raise error(f"{name} must be {span}, got {value!r}")
     return v
 
 

@@ -16,9 +16,11 @@ import numpy as np
 from scipy import sparse
 
 from . import _native, transport
-from .errors import InterpolationError
+from .errors import InterpolationError, ResourceError
 from .manifold import make_manifold
-from .progress import check_cancel, report
+from . import checks
+from .progress import Budget
+from .system import available_memory
 
 
 @dataclass
@@ -85,7 +87,14 @@ def neighbor_widths(manifold, points, neighbor):
     positive = sigma[sigma > 0]
     if positive.size == 0:
         raise InterpolationError("all samples are at the same location")
-    return np.where(sigma > 0, sigma, positive.min())
+    sigma = np.where(sigma > 0, sigma, positive.min())
+    # Kernel peaks (2 pi sigma^2)^(-d/2) must stay finite and non-zero.
+    dim = points.shape[1]
+    lo, hi = float(sigma.min()), float(sigma.max())
+    if dim * abs(np.log10(lo)) > 250 or dim * abs(np.log10(hi)) > 250:
+        raise InterpolationError(f"kernel widths from {lo:.3g} to {hi:.3g} in {dim}-D make the Gaussians' "
+                                 f"normalisation overflow; rescale the samples")
+    return sigma
 
 
 def lipschitz_constant(A):
@@ -99,12 +108,13 @@ def lipschitz_constant(A):
     return 1.05 * float(np.linalg.norm(A @ v)) ** 2
 
 
-def nonnegative_least_squares(A, f, target=1e-3, max_iter=3000, x0=None, lip=None, stall=1e-3):
+def nonnegative_least_squares(A, f, target=1e-3, max_iter=3000, x0=None, lip=None, stall=1e-3, budget=None):
     """min ||A w - f||_2 subject to w >= 0 for a sparse A, by accelerated projected gradient
     (FISTA with adaptive restart). Stops once ||A w - f|| <= target * ||f||, once 100
     iterations improved the residual by less than ``stall`` (relative: the target cannot be
     reached, e.g. a hard edge the kernels cannot follow), or at max_iter.
-    ``lip``: A's :func:`lipschitz_constant`, when the caller has it."""
+    ``lip``: A's :func:`lipschitz_constant`, when the caller has it; ``budget``: a
+    progress.Budget checked every 10 iterations (cancel, time limit)."""
     At = A.T.tocsr()
     if lip is None:
         lip = lipschitz_constant(A)
@@ -124,6 +134,8 @@ def nonnegative_least_squares(A, f, target=1e-3, max_iter=3000, x0=None, lip=Non
             z = w_new + ((tk - 1.0) / t_new) * step
         w, tk = w_new, t_new
         if it % 10 == 0:
+            if budget is not None:
+                budget.check("the RBF fit")
             res = float(np.linalg.norm(A @ w - f))
             if res < best_r:
                 best_w, best_r = w, res
@@ -160,6 +172,19 @@ class KernelSystem:
             np.array_equal(sigma, self.sigma)
 
 
+def _check_kernel_memory(samples, dim, neighbor, cutoff):
+    """Refuse fits whose truncated kernel matrices would not fit in memory: each sample sees
+    about neighbor x cutoff^d others within its kernel's reach (three sparse copies of
+    ~16 B a nonzero: the matrix, its scaled copy and its transpose)."""
+    per_sample = min(neighbor * cutoff ** dim, samples)
+    need = samples * per_sample * 16 * 3
+    have = available_memory()
+    if have is not None and need > have:
+        raise ResourceError(f"RBF fits of {samples} samples in {dim}-D (neighbor {neighbor}, cutoff {cutoff:g}) "
+                            f"need about {need / 2**30:.2f} GiB of kernel matrices, but only {have / 2**30:.2f} GiB "
+                            f"is available; use fewer samples, a smaller neighbor or cutoff")
+
+
 # RBF weights below this fraction of the largest are dropped after the fit: they hold about
 # 1e-6 of the mass on the Figure 7 inputs (1000x below the fit's own 1e-3 target) but are a
 # third of the nonzero weights, and every one would be a source or target of the transport.
@@ -167,7 +192,7 @@ PRUNE = 1e-6
 
 
 def fit_rbf(manifold, points, values, neighbor=10, cutoff=4.0, sigma=None, target=1e-3, max_iter=3000,
-            system=None, prune=PRUNE):
+            system=None, prune=PRUNE, budget=None):
     """Non-negative least squares fit of Gaussian RBFs centred at the samples (Eq. 2), on a
     truncated (sparse) kernel matrix (``system``: a KernelSystem of these samples to reuse).
     Weights below ``prune`` times the largest are set to zero; the residual includes that."""
@@ -186,7 +211,8 @@ def fit_rbf(manifold, points, values, neighbor=10, cutoff=4.0, sigma=None, targe
     # Unknowns scaled to unit kernel peaks keep the problem well scaled; the start is the
     # samples' values themselves divided by each kernel's local overlap (a partition of unity).
     x0 = values / np.maximum(system.overlap, 1e-300)
-    ws, _ = nonnegative_least_squares(system.scaled, values, target=target, max_iter=max_iter, x0=x0, lip=system.lip)
+    ws, _ = nonnegative_least_squares(system.scaled, values, target=target, max_iter=max_iter, x0=x0, lip=system.lip,
+                                      budget=budget)
     w = ws / system.peak
     if prune > 0 and w.size:
         w = np.where(w >= prune * w.max(), w, 0.0)
@@ -294,14 +320,31 @@ class DisplacementInterpolation:
 
     def __init__(self, samples_f, values_f, samples_g, values_g, *, manifold="euclidean", neighbor=10,
                  bands=1, periods=None, band_scale=None, p=2, cutoff=4.0, channel_weights=None, method="rbf",
-                 progress=None, cancel=None):
-        self.manifold = make_manifold(manifold, periods)
-        self.method = method
+                 progress=None, cancel=None, max_seconds=None):
+        budget = Budget(progress, cancel, max_seconds, error=InterpolationError)
+        self.manifold = make_manifold(checks.choice(manifold, "manifold", InterpolationError,
+                                                    ("euclidean", "sphere", "torus")), periods)
+        self.method = checks.choice(method, "method", InterpolationError, ("rbf", "inverse_cdf"))
         xf = self._points(samples_f, "samples_f")
         xg = self._points(samples_g, "samples_g")
-        vf, vg = np.asarray(values_f, float), np.asarray(values_g, float)
+        if xf.shape[1] != xg.shape[1]:
+            raise InterpolationError(f"samples_f and samples_g differ in dimension: {xf.shape[1]} and {xg.shape[1]}")
+        if self.manifold.name == "torus" and self.manifold.periods.shape[0] not in (1, xf.shape[1]):
+            raise InterpolationError(f"periods has {self.manifold.periods.shape[0]} entries for {xf.shape[1]}-D "
+                                     f"samples (give one per dimension)")
+        if self.manifold.name == "sphere":
+            for name, x in (("samples_f", xf), ("samples_g", xg)):
+                err = np.abs(np.linalg.norm(x, axis=1) - 1.0)
+                if x.shape[1] < 2 or err.max() > 1e-6:
+                    raise InterpolationError(f"{name} must be unit vectors on the sphere (row {int(np.argmax(err))} "
+                                             f"has norm {np.linalg.norm(x[int(np.argmax(err))]):.9g})")
+        vf = checks.array(values_f, "values_f", InterpolationError, ndims=(1, 2))
+        vg = checks.array(values_g, "values_g", InterpolationError, ndims=(1, 2))
         self.channels = vf.shape[1] if vf.ndim == 2 else None
         if self.channels is None or vg.ndim != 2:
+            if vf.ndim == 2 and vf.shape[1] != 1 or vg.ndim == 2 and vg.shape[1] != 1:
+                raise InterpolationError(f"values_f {vf.shape} and values_g {vg.shape}: give both one value per "
+                                         f"sample, or both the same number of channels")
             vf, vg = vf.reshape(-1), vg.reshape(-1)
             self.channels = None
         elif vg.shape[1] != self.channels:
@@ -309,28 +352,23 @@ class DisplacementInterpolation:
         for name, x, v in (("values_f", xf, vf), ("values_g", xg, vg)):
             if v.shape[0] != x.shape[0]:
                 raise InterpolationError(f"{name} has {v.shape[0]} values for {x.shape[0]} samples")
-            if not np.isfinite(v).all():
-                raise InterpolationError(f"{name} has non-finite values")
-        if xf.shape[1] != xg.shape[1]:
-            raise InterpolationError(f"samples_f and samples_g differ in dimension: {xf.shape[1]} and {xg.shape[1]}")
-        if not 1 <= int(bands) <= 8:
-            raise InterpolationError(f"bands must be between 1 and 8, got {bands}")
-        if not 1 <= int(neighbor) <= 64:
-            raise InterpolationError(f"neighbor must be between 1 and 64, got {neighbor}")
+        bands = checks.integer(bands, "bands", InterpolationError, low=1, high=8)
+        neighbor = checks.integer(neighbor, "neighbor", InterpolationError, low=1, high=64)
+        self.p = checks.number(p, "p", InterpolationError, low=1.0, high=64.0)
+        self.cutoff = cutoff = checks.number(cutoff, "cutoff", InterpolationError, low=0.0, high=1000.0, low_open=True)
+        if band_scale is not None:
+            band_scale = checks.number(band_scale, "band_scale", InterpolationError, low=0.0, low_open=True)
         self.samples_f, self.values_f, self.samples_g, self.values_g = xf, vf, xg, vg
-        self.p = p
-        self.cutoff = cutoff
-        if method == "inverse_cdf":
+        if self.method == "inverse_cdf":
             if self.channels is not None:
                 raise InterpolationError("method='inverse_cdf' takes one channel")
             self._setup_cdf()
             return
-        if method != "rbf":
-            raise InterpolationError(f"method must be 'rbf' or 'inverse_cdf', got {method!r}")
+        _check_kernel_memory(xf.shape[0] + xg.shape[0], xf.shape[1], neighbor, cutoff)
         sig_f = neighbor_widths(self.manifold, xf, neighbor)
         sig_g = neighbor_widths(self.manifold, xg, neighbor)
         if self.channels is not None:
-            self._setup_channels(sig_f, sig_g, bands, cutoff, channel_weights, progress, cancel)
+            self._setup_channels(sig_f, sig_g, bands, cutoff, channel_weights, budget)
             return
         if band_scale is None:
             band_scale = default_band_scale(self.manifold, np.concatenate([xf, xg]), int(bands))
@@ -343,8 +381,8 @@ class DisplacementInterpolation:
         for band in range(bands):
             lowest = bands > 1 and band == bands - 1
             for sign in (1.0, -1.0):
-                check_cancel(cancel, "displacement interpolation")
-                report(progress, "rbf fit", (2 * band + (sign < 0)) / steps, f"band {band}, {'+' if sign > 0 else '-'} part")
+                budget.check("displacement interpolation")
+                budget.report("rbf fit", (2 * band + (sign < 0)) / steps, f"band {band}, {'+' if sign > 0 else '-'} part")
                 pf = np.maximum(sign * bf[band], 0.0)
                 pg = np.maximum(sign * bg[band], 0.0)
                 if not pf.any() and not pg.any():
@@ -353,23 +391,23 @@ class DisplacementInterpolation:
                     systems = [KernelSystem(self.manifold, xf, sig_f, cutoff)]
                     same = systems[0].same_as(xg, sig_g)
                     systems.append(systems[0] if same else KernelSystem(self.manifold, xg, sig_g, cutoff))
-                ff = fit_rbf(self.manifold, xf, pf, system=systems[0])
-                fg = fit_rbf(self.manifold, xg, pg, system=systems[1])
+                ff = fit_rbf(self.manifold, xf, pf, system=systems[0], budget=budget)
+                fg = fit_rbf(self.manifold, xg, pg, system=systems[1], budget=budget)
                 linear = lowest or ff.total == 0 or fg.total == 0
                 pair = _Pair(ff, fg, sign, band, linear)
                 if not linear:
-                    self._pair_up(pair, progress, cancel)
+                    self._pair_up(pair, budget)
                 self.pairs.append(pair)
-        report(progress, "rbf fit", 1.0, "done")
+        budget.report("rbf fit", 1.0, "done")
 
-    def _pair_up(self, pair, progress, cancel):
+    def _pair_up(self, pair, budget):
         """The optimal plan between the two fits' normalised weights."""
         ff, fg = pair.fit_f, pair.fit_g
         res = transport.solve(ff.weights / ff.total, fg.weights / fg.total, ff.centers, fg.centers, mass_rtol=1e-6,
-                              cancel=cancel, progress=progress, **self.manifold.transport_args(self.p))
+                              **budget.forward("displacement interpolation"), **self.manifold.transport_args(self.p))
         pair.source, pair.target, pair.mass = res.source, res.target, res.mass
 
-    def _setup_channels(self, sig_f, sig_g, bands, cutoff, channel_weights, progress, cancel):
+    def _setup_channels(self, sig_f, sig_g, bands, cutoff, channel_weights, budget):
         """Multi-channel values: a fit per channel on shared kernels, one plan on the
         weighted sum of the channels' weights."""
         if int(bands) != 1:
@@ -377,8 +415,8 @@ class DisplacementInterpolation:
         if (self.values_f < 0).any() or (self.values_g < 0).any():
             raise InterpolationError("multi-channel values must be non-negative")
         cw = np.full(self.channels, 1.0 / self.channels) if channel_weights is None else \
-            np.asarray(channel_weights, float).reshape(-1)
-        if cw.shape != (self.channels,) or not (np.isfinite(cw).all() and (cw > 0).all()):
+            checks.array(channel_weights, "channel_weights", InterpolationError).reshape(-1)
+        if cw.shape != (self.channels,) or not (cw > 0).all():
             raise InterpolationError(f"channel_weights must be {self.channels} positive numbers, got {channel_weights!r}")
         sys_f = KernelSystem(self.manifold, self.samples_f, sig_f, cutoff)
         sys_g = sys_f if sys_f.same_as(self.samples_g, sig_g) else KernelSystem(self.manifold, self.samples_g, sig_g, cutoff)
@@ -386,9 +424,9 @@ class DisplacementInterpolation:
         for values, system in ((self.values_f, sys_f), (self.values_g, sys_g)):
             fits = []
             for c in range(self.channels):
-                check_cancel(cancel, "displacement interpolation")
-                report(progress, "rbf fit", (len(per) * self.channels + c) / (2 * self.channels), f"channel {c}")
-                fits.append(fit_rbf(self.manifold, system.points, values[:, c], system=system))
+                budget.check("displacement interpolation")
+                budget.report("rbf fit", (len(per) * self.channels + c) / (2 * self.channels), f"channel {c}")
+                fits.append(fit_rbf(self.manifold, system.points, values[:, c], system=system, budget=budget))
             per.append(fits)
         fits = []
         for side in per:
@@ -397,16 +435,20 @@ class DisplacementInterpolation:
         (ff, wf), (fg, wg) = fits
         pair = _Pair(ff, fg, 1.0, 0, ff.total == 0 or fg.total == 0, channels_f=wf, channels_g=wg)
         if not pair.linear:
-            self._pair_up(pair, progress, cancel)
+            self._pair_up(pair, budget)
         self.pairs = [pair]
-        report(progress, "rbf fit", 1.0, "done")
+        budget.report("rbf fit", 1.0, "done")
 
     def _points(self, pts, name):
-        arr = np.asarray(pts, float)
+        arr = checks.array(pts, name, InterpolationError, ndims=(1, 2))
         if arr.ndim == 1:
             arr = arr[:, None]
-        if arr.ndim != 2 or arr.shape[0] < 2 or not np.isfinite(arr).all():
+        if arr.shape[0] < 2 or arr.shape[1] < 1:
             raise InterpolationError(f"{name} must be a finite (n, d) array with n >= 2, got shape {np.shape(pts)}")
+        # Squared distances and kernel normalisations must stay finite: |x| up to 1e100.
+        if np.abs(arr).max() > 1e100:
+            raise InterpolationError(f"{name} has coordinates up to {np.abs(arr).max():.3g}: squared distances "
+                                     f"would overflow; rescale the samples (|x| <= 1e100)")
         return arr
 
     @property
@@ -416,7 +458,7 @@ class DisplacementInterpolation:
     def particles(self, t):
         """Advected particles at time t: centres gamma(t), sigma^2 interpolated linearly,
         masses s_h * w (Eq. 3). Blended parts keep their place and scale their mass."""
-        self._check_t(t)
+        t = self._check_t(t)
         if self.method != "rbf":
             raise InterpolationError("particles() needs method='rbf'")
         cs, ss, ms, sg, bd, ch = [], [], [], [], [], []
@@ -458,13 +500,22 @@ class DisplacementInterpolation:
         truncated at cutoff * sigma (default: the fit's truncation, so that h_0 and h_1 are
         the fitted functions exactly as the fit saw them). On R^n and the sphere the native Gaussian sum visits only
         the query points within each kernel's reach (O((N + K) x support)); on the torus a
-        k-d tree over the particles does the same in numpy."""
-        self._check_t(t)
-        q = self._points(points, "points") if np.ndim(points) > 1 or np.size(points) > 1 else np.atleast_2d(points)
+        k-d tree over the particles does the same in numpy. ``points``: (N, d) with the
+        samples' dimension d (a single point may be given as a d-vector)."""
+        t = self._check_t(t)
+        dim = self.samples_f.shape[1]
+        q = checks.array(points, "points", InterpolationError, ndims=(1, 2))
+        if q.ndim == 1:
+            q = q[None, :] if q.shape[0] == dim and dim > 1 else q[:, None]
+        if q.shape[1] != dim:
+            raise InterpolationError(f"points are {q.shape[1]}-D but the samples are {dim}-D (points has shape "
+                                     f"{np.shape(points)})")
+        cutoff = self.cutoff if cutoff is None else \
+            checks.number(cutoff, "cutoff", InterpolationError, low=0.0, high=1000.0, low_open=True)
+        chunk = checks.integer(chunk, "chunk", InterpolationError, low=1)
         if self.method == "inverse_cdf":
             return self._evaluate_cdf(t, q[:, 0])
         part = self.particles(t)
-        cutoff = self.cutoff if cutoff is None else cutoff
         live = np.flatnonzero(part.mass > 0)
         if self.channels is not None:  # (N, C): one Gaussian sum per channel
             return np.stack([self._gaussian_sum(part, live, part.channel_mass[:, c], q, cutoff, chunk)
@@ -484,8 +535,7 @@ class DisplacementInterpolation:
 
     @staticmethod
     def _check_t(t):
-        if not (np.isfinite(t) and 0.0 <= t <= 1.0):
-            raise InterpolationError(f"t must be in [0, 1], got {t!r}")
+        return checks.number(t, "t", InterpolationError, low=0.0, high=1.0)
 
     # --- 1D special case (section 3.5): closed-form inverse-CDF interpolation -----------
     def _setup_cdf(self):

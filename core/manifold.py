@@ -6,6 +6,7 @@ gamma(t) between paired points. Points are rows of (n, d) arrays.
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import checks
 from .errors import InterpolationError
 
 
@@ -100,9 +101,9 @@ class Torus:
     name = "torus"
 
     def __init__(self, periods):
-        self.periods = np.asarray(periods, float)
-        if self.periods.ndim != 1 or not (self.periods > 0).all():
-            raise InterpolationError(f"torus periods must be a 1-D array of positive numbers, got {periods!r}")
+        self.periods = checks.array(periods, "periods", InterpolationError, ndims=(0, 1)).reshape(-1)
+        if self.periods.size == 0 or not (self.periods > 0).all():
+            raise InterpolationError(f"torus periods must be positive numbers, got {periods!r}")
 
     def wrap(self, x):
         return np.mod(x, self.periods)

@@ -64,16 +64,6 @@ class Budget:
         return {"progress": self.progress, "cancel": self.cancel, "max_seconds": None if left is None else left}
 
 
-def check_cancel(cancel, what):
-    if cancel is not None and cancel.is_set():
-        raise OperationCancelled(f"{what} was cancelled")
-
-
-def report(progress, stage, fraction=None, message=""):
-    if progress is not None:
-        progress(stage, fraction, message)
-
-
 def print_progress(stage, fraction, message):
     """A progress callback for headless runs: one line per report."""
     pct = "" if fraction is None else f" {100.0 * fraction:5.1f}%"

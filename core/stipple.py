@@ -8,15 +8,19 @@ straight lines and never meet (the paths of an optimal quadratic plan do not col
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import defaults, transport
-from .errors import StippleError
-from .progress import check_cancel, report
+from . import checks, defaults, transport
+from .errors import ResourceError, StippleError
+from .progress import Budget
+from .system import available_memory
 
 
 def density(image, *, gamma=1.0, contrast=1.0, invert=False):
     """Stipple density from an image: darkness of its luminance (dark = dense), shaped by
     gamma and contrast; an alpha channel masks (transparent = no stipples)."""
-    img = np.asarray(image, float)
+    img = checks.array(image, "image", StippleError, ndims=(2, 3), finite=False)
+    gamma = checks.number(gamma, "gamma", StippleError, low=0.0, low_open=True)
+    contrast = checks.number(contrast, "contrast", StippleError, low=0.0)
+    invert = checks.flag(invert, "invert", StippleError)
     if img.ndim == 3 and img.shape[2] in (1, 2, 3, 4):
         alpha = img[..., 3] if img.shape[2] == 4 else (img[..., 1] if img.shape[2] == 2 else None)
         grey = img[..., :3] @ np.array([0.2126, 0.7152, 0.0722]) if img.shape[2] >= 3 else img[..., 0]
@@ -24,7 +28,9 @@ def density(image, *, gamma=1.0, contrast=1.0, invert=False):
         grey, alpha = img, None
     else:
         raise StippleError(f"expected a 2-D greyscale or (H, W, 3/4) image, got shape {img.shape}")
-    if not np.isfinite(grey).all():
+    if grey.size == 0:
+        raise StippleError(f"the image is empty (shape {img.shape})")
+    if not np.isfinite(grey).all() or (alpha is not None and not np.isfinite(alpha).all()):
         raise StippleError("image has non-finite pixels")
     scale = max(float(grey.max()), 1.0) if grey.max() > 1.0 else 1.0  # 8-bit images
     dark = 1.0 - np.clip(grey / scale, 0.0, 1.0)
@@ -38,8 +44,13 @@ def density(image, *, gamma=1.0, contrast=1.0, invert=False):
     return dark
 
 
+# Bytes per (supersampled) pixel of a Lloyd iteration: its centre (16), density (8), the
+# k-d query's distance and owner (16) and the weighted sums' temporaries (~24).
+LLOYD_BYTES_PER_PIXEL = 64
+
+
 def stipple(image, count=defaults.STIPPLE_COUNT, *, iterations=defaults.LLOYD_ITERATIONS, seed=0, tolerance=0.01, supersample=1, gamma=1.0,
-            contrast=1.0, invert=False, energies=None, progress=None, cancel=None):
+            contrast=1.0, invert=False, energies=None, progress=None, cancel=None, max_seconds=None):
     """Weighted Voronoi stippling (Secord 2002).
 
     Lloyd iterations move each point to the density-weighted centroid of its Voronoi cell
@@ -53,14 +64,14 @@ def stipple(image, count=defaults.STIPPLE_COUNT, *, iterations=defaults.LLOYD_IT
     count : int
         Stipples, 1 to 1,000,000.
     iterations, tolerance : int, float
-        Lloyd iterations at most, and the mean move (pixels) that stops them early.
+        Lloyd iterations at most (0 to 10,000), and the mean move (pixels) that stops them early.
     seed : int
         The result is deterministic for a seed.
     supersample, gamma, contrast, invert
-        Density shaping: pixels per side per pixel, and the curve of :func:`density`.
+        Density shaping: pixels per side per pixel (1 to 8), and the curve of :func:`density`.
     energies : list, optional
         Receives the Lloyd energy (sum of density x squared distance) of each iteration.
-    progress, cancel
+    progress, cancel, max_seconds
         As for :func:`transport.solve`.
 
     Returns
@@ -69,11 +80,20 @@ def stipple(image, count=defaults.STIPPLE_COUNT, *, iterations=defaults.LLOYD_IT
         Positions in pixel units: x to the right, y down, pixel (r, c) covers
         [c, c+1) x [r, r+1).
     """
-    if not (isinstance(count, (int, np.integer)) and 1 <= count <= 1_000_000):
-        raise StippleError(f"count must be an integer from 1 to 1,000,000, got {count!r}")
+    budget = Budget(progress, cancel, max_seconds, error=StippleError)
+    count = checks.integer(count, "count", StippleError, low=1, high=1_000_000)
+    iterations = checks.integer(iterations, "iterations", StippleError, low=0, high=10_000)
+    seed = checks.integer(seed, "seed", StippleError, low=0)
+    tolerance = checks.number(tolerance, "tolerance", StippleError, low=0.0)
+    s = checks.integer(supersample, "supersample", StippleError, low=1, high=8)
+    if energies is not None and not hasattr(energies, "append"):
+        raise StippleError(f"energies must be a list (or None), got {checks.describe(energies)}")
     rho = density(image, gamma=gamma, contrast=contrast, invert=invert)
     h, w = rho.shape
-    s = int(supersample)
+    need, have = h * w * s * s * LLOYD_BYTES_PER_PIXEL, available_memory()
+    if have is not None and need > have:
+        raise ResourceError(f"stippling a {w}x{h} image (supersample {s}) needs about {need / 2**30:.2f} GiB, "
+                            f"but only {have / 2**30:.2f} GiB is available")
     ys, xs = np.mgrid[0:h * s, 0:w * s]
     px = np.column_stack([(xs.ravel() + 0.5) / s, (ys.ravel() + 0.5) / s])
     weight = np.repeat(np.repeat(rho, s, axis=0), s, axis=1).ravel()
@@ -85,7 +105,7 @@ def stipple(image, count=defaults.STIPPLE_COUNT, *, iterations=defaults.LLOYD_IT
     pick = np.searchsorted(cdf, rng.random(count) * cdf[-1])
     pts = px[np.minimum(pick, len(px) - 1)] + (rng.random((count, 2)) - 0.5) / s
     for it in range(iterations):
-        check_cancel(cancel, "stippling")
+        budget.check("stippling")
         dist, owner = cKDTree(pts).query(px, workers=-1)
         if energies is not None:
             energies.append(float(np.sum(weight * dist ** 2)))
@@ -98,7 +118,7 @@ def stipple(image, count=defaults.STIPPLE_COUNT, *, iterations=defaults.LLOYD_IT
         new[has, 1] = cy[has] / mass[has]
         move = float(np.mean(np.linalg.norm(new - pts, axis=1)))
         pts = new
-        report(progress, "stippling", (it + 1) / max(iterations, 1), f"iteration {it + 1}, mean move {move:.3g} px")
+        budget.report("stippling", (it + 1) / max(iterations, 1), f"iteration {it + 1}, mean move {move:.3g} px")
         if move < tolerance:
             break
     return pts
@@ -142,7 +162,7 @@ def orientations(image, points, scale=2.0, *, gamma=1.0, contrast=1.0, invert=Fa
     return np.where(flat, 0.0, across[row, col] + 0.5 * np.pi)
 
 
-def pair(points_a, points_b, *, max_seconds=None, progress=None, cancel=None):
+def pair(points_a, points_b, *, progress=None, cancel=None, max_seconds=None):
     """Exact optimal assignment of two stipple sets (squared Euclidean cost).
 
     Minimal total squared distance: every stipple moves on a straight line at constant
@@ -160,8 +180,8 @@ def pair(points_a, points_b, *, max_seconds=None, progress=None, cancel=None):
     ndarray, shape (n,)
         ``points_b[perm[i]]`` is the partner of ``points_a[i]``.
     """
-    a = np.asarray(points_a, float)
-    b = np.asarray(points_b, float)
+    a = checks.array(points_a, "points_a", StippleError, ndims=(2,))
+    b = checks.array(points_b, "points_b", StippleError, ndims=(2,))
     if a.shape != b.shape:
         raise StippleError(f"pair needs equal counts: {a.shape[0]} and {b.shape[0]} stipples; "
                            "resample one side to the other's count first")
@@ -170,8 +190,9 @@ def pair(points_a, points_b, *, max_seconds=None, progress=None, cancel=None):
 
 def resample(points, count, seed=0):
     """Repeat or drop points to reach ``count`` (deterministic): used for unequal counts."""
-    pts = np.asarray(points, float)
-    rng = np.random.default_rng(seed)
+    pts = checks.array(points, "points", StippleError, ndims=(2,))
+    count = checks.integer(count, "count", StippleError, low=1)
+    rng = np.random.default_rng(checks.integer(seed, "seed", StippleError, low=0))
     if count <= len(pts):
         return pts[np.sort(rng.choice(len(pts), count, replace=False))]
     extra = rng.choice(len(pts), count - len(pts), replace=True)
@@ -181,8 +202,10 @@ def resample(points, count, seed=0):
 def greedy_pair(points_a, points_b, seed=0):
     """The baseline the paper compares against: each stipple in random order takes its
     nearest still-free partner."""
-    a = np.asarray(points_a, float)
-    b = np.asarray(points_b, float)
+    a = checks.array(points_a, "points_a", StippleError, ndims=(2,))
+    b = checks.array(points_b, "points_b", StippleError, ndims=(2,))
+    if a.shape != b.shape:
+        raise StippleError(f"greedy_pair needs equal counts: {a.shape[0]} and {b.shape[0]} stipples")
     n = len(a)
     tree = cKDTree(b)
     free = np.ones(n, bool)
@@ -190,7 +213,7 @@ def greedy_pair(points_a, points_b, seed=0):
     order = np.random.default_rng(seed).permutation(n)
     for i in order:
         k = 8
-        while True:
+        while True:  # ends: once k reaches n every point is queried, and a partner is still free
             _, idx = tree.query(a[i], k=min(k, n))
             idx = np.atleast_1d(idx)
             ok = idx[free[idx]]
@@ -198,8 +221,6 @@ def greedy_pair(points_a, points_b, seed=0):
                 perm[i] = ok[0]
                 free[ok[0]] = False
                 break
-            if k >= n:
-                raise RuntimeError("greedy pairing ran out of partners")
             k *= 4
     return perm
 

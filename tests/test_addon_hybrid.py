@@ -48,17 +48,24 @@ def test_hybrid_splits_energy_exactly_between_lamps_and_residual_world():
         t = (frame - 1) / 20
         total = sum(ob.data.energy for ob in lamps)
         assert total == pytest.approx((1 - t) * conc[0] + t * conc[1], rel=1e-6)
-    # The world's lighting branch holds the residual maps, packed into the .blend.
-    residuals = [img for img in bpy.data.images if scene_data.owned(img, scene_data.ROLE_RESIDUAL)]
-    assert len(residuals) == 2 and all(img.packed_file is not None for img in residuals)
-    for img, (_, r, _) in zip(sorted(residuals, key=lambda i: i.name), splits):
-        px = np.empty(img.size[0] * img.size[1] * 4, np.float32)
-        img.pixels.foreach_get(px)
-        got = px.reshape(img.size[1], img.size[0], 4)[::-1, :, :3]
-        assert em.map_energy(got) @ em.LUMA == pytest.approx(em.map_energy(r) @ em.LUMA, rel=1e-5)
-    # A re-run replaces the residual images instead of piling them up.
+    # The world's lighting branch shows the maps themselves, each pixel's luminance capped at
+    # its map's tau in the shader: that is the residual exactly, and no image is written.
+    assert capped_taus(scene.world) == pytest.approx(sorted(t for _, _, t in splits), rel=1e-6)  # float32 sockets
+    for m, (_, r, tau) in zip(maps, splits):
+        assert np.allclose(em.capped(em.validate(m)[0], tau), r, rtol=1e-12, atol=0)
+    assert not [img for img in bpy.data.images if scene_data.owned(img, scene_data.ROLE_RESIDUAL)]
+    textures = sorted(n.image.filepath for n in scene.world.node_tree.nodes if n.type == "TEX_ENVIRONMENT")
+    assert [os.path.basename(p) for p in textures] == ["sunrise.exr", "sunrise.exr", "sunset.exr", "sunset.exr"]
+    # A re-run reuses the map images instead of piling them up.
+    images = len(bpy.data.images)
     assert animate(16, hybrid=True) == {"FINISHED"}
-    assert len([i for i in bpy.data.images if scene_data.owned(i, scene_data.ROLE_RESIDUAL)]) == 2
+    assert len(bpy.data.images) == images
+
+
+def capped_taus(world):
+    """The caps of the world's residual-sky nodes (tau / luminance, clamped at 1)."""
+    return sorted({n.inputs[0].default_value for n in world.node_tree.nodes
+                   if n.type == "MATH" and n.operation == "DIVIDE"})
 
 
 def _scene_for_render():

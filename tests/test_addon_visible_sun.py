@@ -69,13 +69,16 @@ def test_disc_energy_is_the_concentrated_energy_and_linear(skies):
     lamps = [o for o in scene_data.find_owned_collection(bpy.context.scene, scene_data.ROLE_LAMPS).objects
              if o.type == "LIGHT"]
     assert lamps and not any(o.visible_glossy for o in lamps)
-    residuals = [i for i in bpy.data.images if scene_data.owned(i, scene_data.ROLE_RESIDUAL)]
-    assert len(residuals) == 2 and all(i.packed_file is not None for i in residuals)
+    # The camera sees each map capped at its tau (the residual sky, formed in the shader).
+    taus = sorted(em.split_concentrated(m)[2] for m in maps)
+    caps = sorted(n.inputs[0].default_value for n in world.node_tree.nodes if n.type == "MATH" and n.operation == "DIVIDE")
+    assert caps == pytest.approx(taus, rel=1e-6)
+    assert not [i for i in bpy.data.images if scene_data.owned(i, scene_data.ROLE_RESIDUAL)]
     animate(skies, visible_sky="CROSSFADE")
     lamps = [o for o in scene_data.find_owned_collection(bpy.context.scene, scene_data.ROLE_LAMPS).objects
              if o.type == "LIGHT"]
     assert all(o.visible_glossy for o in lamps)
-    assert not [i for i in bpy.data.images if scene_data.owned(i, scene_data.ROLE_RESIDUAL)]
+    assert not [n for n in bpy.context.scene.world.node_tree.nodes if n.type == "MATH" and n.operation == "DIVIDE"]
 
 
 def render_world(tmp_path, frame, name):

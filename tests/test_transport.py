@@ -133,7 +133,7 @@ def test_sphere_antipodal_and_torus_wraparound():
     (dict(x=np.zeros((3, 2))), "a has 2 masses but there are 3 points"),
     (dict(y=np.zeros((2, 3))), "different dimensions"),
     (dict(x=[[0.0, np.nan], [1.0, 1.0]]), r"x has 1 non-finite value\(s\), the first at index \(0, 1\)"),
-    (dict(p=0.5, metric="euclidean"), "p must be >= 1"),
+    (dict(p=0.5, metric="euclidean"), r"p must be in \[1, 64\], got 0.5"),
     (dict(metric="sphere"), "not a unit vector"),
     (dict(metric="torus"), "needs periods"),
     (dict(metric="torus", periods=[1.0, -1.0]), "periods must be finite and > 0"),

@@ -60,6 +60,15 @@ def validate(image, name="environment map", clean=True):
 
 
 
+def capped(image, tau):
+    """The residual sky of a map: each pixel's luminance capped at ``tau`` (its colour
+    kept), i.e. image x min(1, tau / luminance). The world shader forms the same from the
+    map itself, so no residual image is ever written."""
+    img = np.asarray(image, np.float64)[..., :3]
+    lum = img @ LUMA
+    return img * np.where(lum > tau, tau / np.where(lum > 0, lum, 1.0), 1.0)[..., None]
+
+
 def map_energy(image):
     """Integral of the map over the sphere per channel (sum of radiance x solid angle)."""
     img = np.asarray(image, np.float64)[..., :3]

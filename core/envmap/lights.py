@@ -5,14 +5,16 @@ A light's ``rgb_power`` is the map's radiance integrated over the light's region
 irradiance (W/m^2) it gives a surface facing it: directly a Blender sun lamp's strength.
 """
 import heapq
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from .. import defaults
-from ..progress import check_cancel, report
+from .. import checks, defaults
+from ..errors import EnvmapError, InputWarning
+from ..progress import Budget
 from .geometry import LUMA, pixel_directions, pixel_solid_angles, validate
-from ..errors import EnvmapError
+from .summary import CellGrid, MapSummary, summarize
 
 
 @dataclass
@@ -31,14 +33,14 @@ class Lights:
 
 
 
-def _median_cut(weight, count, dirs):
-    """Split the map into `count` regions of balanced weight. Regions are pixel rectangles
-    (azimuth wraps are not needed: splits never cross the seam). The heaviest region is
-    split next, across its longer side (measured on the sphere), at its weight median."""
+def _median_cut(weight, count, cos_row, budget):
+    """Split a grid of cells into `count` regions of balanced weight. Regions are rectangles
+    of cells (azimuth wraps are not needed: splits never cross the seam). The heaviest
+    region is split next, across its longer side (measured on the sphere), at its weight
+    median."""
     h, w = weight.shape
     sat = np.zeros((h + 1, w + 1))
     sat[1:, 1:] = weight.cumsum(0).cumsum(1)
-    cos_row = np.cos((0.5 - (np.arange(h) + 0.5) / h) * np.pi)
 
     def total(r0, r1, c0, c1):
         return sat[r1, c1] - sat[r0, c1] - sat[r1, c0] + sat[r0, c0]
@@ -47,6 +49,8 @@ def _median_cut(weight, count, dirs):
     done = []
     serial = 1
     while heap and len(heap) + len(done) < count:
+        if serial % 4096 == 0:
+            budget.check("light extraction")
         neg, _, (r0, r1, c0, c1) = heapq.heappop(heap)
         if (r1 - r0) * (c1 - c0) <= 1 or -neg <= 0:
             done.append((r0, r1, c0, c1))
@@ -69,54 +73,82 @@ def _median_cut(weight, count, dirs):
     return done + [rect for _, _, rect in heap]
 
 
-def _regions_to_lights(regions, energy_rgb, weight, dirs, omega, channel):
-    """Exact energies per region (summed-area tables) and energy-weighted centroids."""
-    h, w = weight.shape
-
-    # Exact per-region sums through a label image (summed-area differences would lose
-    # digits next to a 30,000x brighter sun).
-    label = np.empty((h, w), np.intp)
+def _regions_to_lights(grid, regions, channel):
+    """Exact energies, energy-weighted centroids and spreads per region, from the cells'
+    sums (each the exact sum of its pixels)."""
+    R, C = grid.shape
+    label = np.empty((R, C), np.intp)
     for k, (a0, a1, b0, b1) in enumerate(regions):
         label[a0:a1, b0:b1] = k
     flat = label.ravel()
     n = len(regions)
 
     def box(a):
-        a = a.reshape(h * w, -1)
+        a = a.reshape(R * C, -1)
         return np.stack([np.bincount(flat, weights=a[:, c], minlength=n) for c in range(a.shape[1])], axis=1)
 
-    R = np.array(regions)
-    r0, r1, c0, c1 = R[:, 0], R[:, 1], R[:, 2], R[:, 3]
-    rgb = box(energy_rgb)
-    d = box(weight[..., None] * dirs)
-    solid = box(np.broadcast_to(omega, (h, w)).astype(float))[:, 0]
+    if channel < 0:
+        rgb = box(grid.energy)
+        weight = grid.energy @ LUMA
+        moment = np.einsum("rcky,k->rcy", grid.moment, LUMA)
+    else:
+        rgb = np.zeros((n, 3))
+        rgb[:, channel] = box(grid.energy[..., channel])[:, 0]
+        weight = grid.energy[..., channel]
+        moment = grid.moment[:, :, channel, :]
+    reg = np.array(regions)
+    d = box(moment)
+    total = box(weight)[:, 0]
+    solid = box(grid.solid)[:, 0]
     norm = np.linalg.norm(d, axis=1, keepdims=True)
     # A region with no weight keeps its geometric centre.
-    centre = dirs[(r0 + r1 - 1) // 2, (c0 + c1 - 1) // 2]
-    d = np.where(norm > 1e-300, d / np.maximum(norm, 1e-300), centre)
+    centre = grid.centre_directions(reg[:, 0], reg[:, 1], reg[:, 2], reg[:, 3])
+    unit = np.where(norm > 1e-300, d / np.maximum(norm, 1e-300), centre)
     # Angular size: a disc as spread as the light's energy is. A uniform disc of radius R has
     # a mean squared angle R^2 / 2 about its centre, so R = sqrt(2) x the energy's RMS angle
-    # (1 - cos theta ~ theta^2 / 2). A sky region lit evenly gets about its own size (soft
-    # shadows); a sun inside a big, otherwise dark region gets the sun's size. At least one
-    # pixel across; a region with no energy keeps the disc of its solid angle.
-    spread = box((weight * (1.0 - np.sum(dirs * d[label], axis=-1)))[..., None])[:, 0]
-    total = box(weight[..., None])[:, 0]
-    rms = np.sqrt(2.0 * np.maximum(spread, 0.0) / np.maximum(total, 1e-300))
+    # (1 - cos theta ~ theta^2 / 2); the spread sum w (1 - d_p . d) is total - D . d. A sky
+    # region lit evenly gets about its own size (soft shadows); a sun inside a big,
+    # otherwise dark region gets the sun's size. At least one pixel across; a region with no
+    # energy keeps the disc of its solid angle.
+    spread = np.maximum(total - np.sum(d * unit, axis=1), 0.0)
+    rms = np.sqrt(2.0 * spread / np.maximum(total, 1e-300))
     region_disc = np.arccos(np.clip(1.0 - solid / (2.0 * np.pi), -1.0, 1.0))
-    pixel = np.sqrt(omega.max() / np.pi)
+    pixel = grid.pixel_radius()
     radius = np.where(total > 0, np.minimum(np.maximum(np.sqrt(2.0) * rms, pixel), region_disc), region_disc)
-    return Lights(d, rgb, 2.0 * radius, np.full(len(regions), channel))
+    return Lights(unit, rgb, 2.0 * radius, np.full(n, channel))
 
 
-def extract_lights(image, count=defaults.LIGHT_COUNT, mode="luminance", *, name="environment map", progress=None, cancel=None):
+def grid_lights(grid, count, mode, budget):
+    """The lights of a cell grid (see summary.CellGrid): median cut on its cells."""
+    mid_rows = 0.5 * (grid.row_edges[:-1] + grid.row_edges[1:])
+    cos_row = np.cos((0.5 - mid_rows / grid.height) * np.pi)
+    if mode == "luminance":
+        weight = grid.energy @ LUMA
+        return _regions_to_lights(grid, _median_cut(weight, count, cos_row, budget), -1)
+    parts = []
+    for c in range(3):
+        budget.check("light extraction")
+        weight = grid.energy[..., c]
+        if not (weight > 0).any():
+            continue
+        parts.append(_regions_to_lights(grid, _median_cut(weight, count, cos_row, budget), c))
+        budget.report("lights", (c + 1) / 3, f"channel {'RGB'[c]}")
+    return Lights(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("directions", "rgb_power", "angle",
+                                                                             "channel")))
+
+
+def extract_lights(image, count=defaults.LIGHT_COUNT, mode="luminance", *, name="environment map", progress=None,
+                   cancel=None, max_seconds=None):
     """Split a map into directional lights carrying all of its energy (median cut with
     exact per-region energies).
 
     Parameters
     ----------
-    image : array_like, shape (H, W, 3)
-        An equirectangular map, 2:1, top row first (as :func:`load` returns it). NaN,
-        infinite and negative pixels are set to 0.
+    image : array_like, shape (H, W, 3), MapSummary or CellGrid
+        An equirectangular map, 2:1, top row first (as :func:`load` returns it), or its
+        :func:`summarize` (a production map is read once for everything it gives), or one
+        of a summary's grids (``concentrated_grid``: the lights of the sun alone). NaN,
+        infinite and negative pixels count as 0, with an :class:`InputWarning`.
     count : int
         Lights (per channel in 'per_channel' mode), 1 to 100000.
     mode : {'luminance', 'per_channel'}
@@ -124,7 +156,7 @@ def extract_lights(image, count=defaults.LIGHT_COUNT, mode="luminance", *, name=
         'per_channel' (the paper): R, G and B split separately into pure-colour lights.
     name : str
         What error messages call the map (its file name).
-    progress, cancel
+    progress, cancel, max_seconds
         As for :func:`transport.solve`.
 
     Returns
@@ -139,33 +171,24 @@ def extract_lights(image, count=defaults.LIGHT_COUNT, mode="luminance", *, name=
     EnvmapError
         A map that is not 2:1 RGB, is black, or a bad count or mode.
     """
-    if mode not in ("luminance", "per_channel"):
-        raise EnvmapError(f"mode must be 'luminance' or 'per_channel', got {mode!r}")
-    if not (isinstance(count, (int, np.integer)) and 1 <= count <= 100000):
-        raise EnvmapError(f"count must be an integer from 1 to 100000, got {count!r}")
-    img, _ = validate(image, name)
-    h, w = img.shape[:2]
-    dirs = pixel_directions(h, w)
-    omega = pixel_solid_angles(h, w)
-    energy = img * omega[..., None]
-    report(progress, "lights", 0.0, f"splitting {w}x{h} map into {count} lights ({mode})")
-    if mode == "luminance":
-        weight = energy @ LUMA
-        lights = _regions_to_lights(_median_cut(weight, count, dirs), energy, weight, dirs, omega, -1)
+    mode = checks.choice(mode, "mode", EnvmapError, ("luminance", "per_channel"))
+    count = checks.integer(count, "count", EnvmapError, low=1, high=100000)
+    budget = Budget(progress, cancel, max_seconds, error=EnvmapError)
+    if isinstance(image, CellGrid):
+        grid = image
     else:
-        parts = []
-        for c in range(3):
-            check_cancel(cancel, "light extraction")
-            weight = energy[..., c]
-            if not (weight > 0).any():
-                continue
-            only = np.zeros_like(energy)
-            only[..., c] = weight
-            parts.append(_regions_to_lights(_median_cut(weight, count, dirs), only, weight, dirs, omega, c))
-            report(progress, "lights", (c + 1) / 3, f"channel {'RGB'[c]}")
-        lights = Lights(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                          ("directions", "rgb_power", "angle", "channel")))
-    report(progress, "lights", 1.0, f"{lights.count} lights")
+        if isinstance(image, MapSummary):
+            summary = image  # its caller has its warnings
+        else:
+            summary = summarize(image, name, concentrated=False, **budget.forward())
+            for note in summary.warnings:
+                warnings.warn(InputWarning(note), stacklevel=2)
+        grid = summary.grid
+    if not (grid.energy > 0).any():
+        raise EnvmapError(f"{name}: the map is black (no energy to split into lights)")
+    budget.report("lights", 0.0, f"splitting {grid.width}x{grid.height} map into {count} lights ({mode})")
+    lights = grid_lights(grid, count, mode, budget)
+    budget.report("lights", 1.0, f"{lights.count} lights")
     return lights
 
 
@@ -178,28 +201,14 @@ def split_concentrated(image, solid_angle=defaults.CONCENTRATED_SOLID_ANGLE, *, 
     overfills it by up to 4x is taken whole); each pixel brighter than tau
     keeps tau in the residual and gives the excess to the concentrated part, colour kept.
     concentrated + residual == image exactly, so no energy is lost or counted twice.
-    Returns (concentrated, residual, tau)."""
-    if not (np.isfinite(solid_angle) and 0 < solid_angle < 4 * np.pi):
-        raise EnvmapError(f"solid_angle must be in (0, 4 pi) steradians, got {solid_angle!r}")
+    Returns (concentrated, residual, tau) as full-size float64 arrays (:func:`summarize`
+    gives the same split without them)."""
+    summary = summarize(image, name, solid_angle=solid_angle)
     img, _ = validate(image, name)
-    h, w = img.shape[:2]
-    lum = img @ LUMA
-    omega = np.broadcast_to(pixel_solid_angles(h, w), (h, w))
-    order = np.argsort(lum, axis=None)[::-1]
-    covered = np.cumsum(omega.ravel()[order])
-    k = min(int(np.searchsorted(covered, solid_angle)), order.size - 1)
-    flat = lum.ravel()[order]
-    tau = float(flat[k])
-    # A source of one flat brightness (a clipped or synthetic sun) that overfills the cap
-    # would give nothing above tau: it goes whole with the cap, down to the next lower
-    # luminance, unless the tie is the sky itself (4x the cap or more).
-    tied = int(np.searchsorted(-flat, -tau, side="right"))
-    if flat[0] == tau and covered[tied - 1] <= 4 * solid_angle:
-        tau = float(flat[tied]) if tied < flat.size else 0.0
-    scale = np.where(lum > tau, tau / np.where(lum > 0, lum, 1.0), 1.0)[..., None]
-    residual = img * scale
-    concentrated = img - residual
-    return concentrated, residual, tau
+    conc = summary.concentrated
+    concentrated = np.zeros_like(img)
+    concentrated[conc.rows, conc.cols] = conc.rgb
+    return concentrated, img - concentrated, conc.tau
 
 
 def irradiance(directions, power, normals):

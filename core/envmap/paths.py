@@ -4,12 +4,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import defaults, transport
-from ..manifold import Sphere
-from ..progress import check_cancel, report
-from .geometry import LUMA, map_energy
-from .lights import Lights, extract_lights, merge_close, split_concentrated
+from .. import checks, defaults, transport
 from ..errors import EnvmapError
+from ..manifold import Sphere
+from ..progress import Budget
+from .geometry import LUMA
+from .lights import Lights, extract_lights, merge_close
+from .summary import MapSummary, summarize
 
 
 @dataclass
@@ -63,7 +64,7 @@ def strength_and_color(rgb_power, channel):
     return strength, color
 
 
-def interpolate_lights(lights_a, lights_b, *, p=2, max_seconds=None, progress=None, cancel=None):
+def interpolate_lights(lights_a, lights_b, *, p=2, progress=None, cancel=None, max_seconds=None):
     """Pair two light sets by optimal transport on the sphere and let each pair travel.
 
     Parameters
@@ -72,10 +73,8 @@ def interpolate_lights(lights_a, lights_b, *, p=2, max_seconds=None, progress=No
         Split in the same mode (:func:`extract_lights`).
     p : float
         Cost exponent: geodesic distance^p between directions (2: the paper's choice).
-    max_seconds : float, optional
-        Bound on each solve (``transport.SolverLimitReached`` past it).
-    progress, cancel
-        As for :func:`transport.solve`.
+    progress, cancel, max_seconds
+        As for :func:`transport.solve` (the time limit bounds the whole call).
 
     Returns
     -------
@@ -83,15 +82,20 @@ def interpolate_lights(lights_a, lights_b, *, p=2, max_seconds=None, progress=No
         ``at(t)`` for t in [0, 1]: every pair on its great circle at constant speed, its
         RGB power linear in t, so the total power is (1 - t) E_a + t E_b per channel.
     """
-    return interpolate_sequence([lights_a, lights_b], p=p, max_seconds=max_seconds, progress=progress, cancel=cancel)
+    return interpolate_sequence([lights_a, lights_b], p=p, progress=progress, cancel=cancel, max_seconds=max_seconds)
 
 
-def interpolate_sequence(light_sets, *, p=2, max_seconds=None, progress=None, cancel=None):
+def interpolate_sequence(light_sets, *, p=2, progress=None, cancel=None, max_seconds=None):
     """Lamps on continuous paths through three or more keys: plans between consecutive keys
     are chained at every middle light (its incoming and outgoing masses are matched in
     order), so no lamp pops in or out at a key."""
+    budget = Budget(progress, cancel, max_seconds, error=EnvmapError)
+    light_sets = list(light_sets)
     if len(light_sets) < 2:
         raise EnvmapError("need at least two light sets to interpolate")
+    if not all(isinstance(ls, Lights) for ls in light_sets):
+        raise EnvmapError("interpolate_sequence takes Lights (from extract_lights)")
+    p = checks.number(p, "p", EnvmapError, low=1.0, high=64.0)
     modes = {bool((ls.channel >= 0).any()) for ls in light_sets}
     if len(modes) != 1:
         raise EnvmapError("all maps must be split in the same mode (luminance or per_channel)")
@@ -102,7 +106,7 @@ def interpolate_sequence(light_sets, *, p=2, max_seconds=None, progress=None, ca
         sets = [_subset(ls, g) for ls in light_sets]
         if any(s.count == 0 for s in sets):
             raise EnvmapError(f"channel {'RGB'[g]} has no energy in one of the maps")
-        per_group.append(_chain(sets, p, max_seconds, progress, cancel))
+        per_group.append(_chain(sets, p, budget))
     return LightPaths(*(np.concatenate([pg[f] for pg in per_group], axis=1 if f != "channel" else 0)
                         for f in ("directions", "rgb_power", "angle", "channel")))
 
@@ -112,17 +116,16 @@ def _subset(lights, channel):
     return Lights(lights.directions[keep], lights.rgb_power[keep], lights.angle[keep], lights.channel[keep])
 
 
-def _chain(sets, p, max_seconds, progress, cancel):
+def _chain(sets, p, budget):
     strengths, colors = zip(*(strength_and_color(s.rgb_power, s.channel) for s in sets))
     totals = [float(s.sum()) for s in strengths]
     # paths: list of index arrays per key, plus the fraction of mass each path carries.
     plans = []
     for k in range(len(sets) - 1):
-        check_cancel(cancel, "light interpolation")
         a = strengths[k] / totals[k]
         b = strengths[k + 1] / totals[k + 1]
         res = transport.solve(a, b, sets[k].directions, sets[k + 1].directions, metric="sphere", p=p,
-                              mass_rtol=1e-6, max_seconds=max_seconds, progress=progress, cancel=cancel)
+                              mass_rtol=1e-6, **budget.forward("light interpolation"))
         plans.append(res)
     # Start: one path per first-plan entry; extend through each middle key.
     idx = [plans[0].source, plans[0].target]
@@ -180,31 +183,42 @@ def _extend_paths(idx, mass, src, tgt, m, nodes):
 
 @dataclass
 class VisibleSun:
-    """What a camera sees of a sequence of maps: each map's residual (the map without its
-    concentrated light) and the concentrated light as discs that travel like the lamps."""
-    residuals: list          # (H, W, 3) per key
+    """What a camera sees of a sequence of maps: each map's residual (the map with every
+    pixel's luminance capped at its ``tau``, see :func:`capped`) and the concentrated light as
+    discs that travel like the lamps."""
+    taus: list               # per key: the luminance cap that leaves the residual sky
     discs: "LightPaths | None"  # None when a key has no concentrated light (then show the maps)
+    summaries: list          # per key: the MapSummary (its residual cells feed the moving sky)
 
 
 def visible_sun(images, *, solid_angle=defaults.CONCENTRATED_SOLID_ANGLE, count=defaults.SUN_DISCS,
-                within_deg=defaults.SUN_SOURCE_DEG, names=None, max_seconds=None, progress=None, cancel=None):
+                within_deg=defaults.SUN_SOURCE_DEG, names=None, progress=None, cancel=None, max_seconds=None):
     """The visible sky between maps: the concentrated part of each map (``split_concentrated``)
     split into ``count`` lights that merge into one disc per source (within ``within_deg``:
     a sun and its aureole are one disc, two studio lamps two), paired across keys by optimal
     transport on the sphere like the lamps; and the residual skies (smooth: they cross-fade
-    without a double sun). concentrated + residual is each map exactly."""
+    without a double sun). concentrated + residual is each map exactly.
+
+    ``images``: maps (arrays) or their :func:`summarize` (with the concentrated light, at
+    this ``solid_angle``)."""
+    budget = Budget(progress, cancel, max_seconds, error=EnvmapError)
     names = names or [f"map {k + 1}" for k in range(len(images))]
-    residuals, sets = [], []
+    if len(names) != len(images):
+        raise EnvmapError(f"{len(names)} names for {len(images)} maps")
+    summaries, sets = [], []
     for img, name in zip(images, names):
-        check_cancel(cancel, "visible sun")
-        conc, rest, _ = split_concentrated(img, solid_angle, name=name)
-        residuals.append(rest)
+        budget.check("visible sun")
+        summary = img if isinstance(img, MapSummary) else summarize(img, name, solid_angle=solid_angle,
+                                                                    **budget.forward("visible sun"))
+        if summary.concentrated is None:
+            raise EnvmapError(f"{summary.name}: summarised without its concentrated light (summarize(concentrated=True))")
+        summaries.append(summary)
         # A map without concentrated light (overcast, a studio without lamps) has no disc
         # to pair: then no key gets discs, and the camera sees the maps cross-faded.
-        if not map_energy(conc).sum() > 1e-9 * map_energy(img).sum():
+        if not summary.has_concentrated_light():
             sets = None
         elif sets is not None:
-            sets.append(merge_close(extract_lights(conc, count, name=name), within_deg))
-    report(progress, "visible sun", None, f"{count} sun discs per map" if sets else "no concentrated light")
-    discs = interpolate_sequence(sets, max_seconds=max_seconds, progress=progress, cancel=cancel) if sets else None
-    return VisibleSun(residuals, discs)
+            sets.append(merge_close(extract_lights(summary.concentrated_grid, count, name=name), within_deg))
+    budget.report("visible sun", None, f"{count} sun discs per map" if sets else "no concentrated light")
+    discs = interpolate_sequence(sets, **budget.forward("visible sun")) if sets else None
+    return VisibleSun([s.concentrated.tau for s in summaries], discs, summaries)

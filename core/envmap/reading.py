@@ -6,20 +6,37 @@ import re
 
 import numpy as np
 
-from ..errors import EnvmapError
+from ..errors import EnvmapError, ResourceError
+from ..system import available_memory
 
 
-def load(path):
-    """Read an equirectangular HDR map (.exr or Radiance .hdr) as float32 (H, W, 3), top row first."""
+def load(path, *, dtype=np.float32):
+    """Read an equirectangular HDR map (.exr or Radiance .hdr) as an (H, W, 3) array, top
+    row first: float32 by default, or (``dtype=None``) as the file stores it (half floats
+    stay half: an 8k map is then 0.2 GB, not 0.4). Refuses, before reading the pixels, a map
+    whose pixels would not fit in the available memory (:class:`ResourceError`, with the
+    estimate)."""
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise EnvmapError(f"environment map not found: {path}")
     ext = os.path.splitext(path)[1].lower()
     if ext == ".exr":
-        return _load_exr(path)
-    if ext in (".hdr", ".pic", ".rgbe"):
-        return _load_hdr(path)
-    raise EnvmapError(f"{path}: unsupported environment map type {ext!r} (use .exr or .hdr)")
+        img = _load_exr(path)
+    elif ext in (".hdr", ".pic", ".rgbe"):
+        img = _load_hdr(path)
+    else:
+        raise EnvmapError(f"{path}: unsupported environment map type {ext!r} (use .exr or .hdr)")
+    return img if dtype is None or img.dtype == dtype else img.astype(dtype)
+
+
+def _check_size(path, height, width, bytes_per_pixel):
+    if height <= 0 or width <= 0:
+        raise EnvmapError(f"{path}: the image is empty ({width} x {height})")
+    need = height * width * bytes_per_pixel
+    have = available_memory()
+    if have is not None and need > have:
+        raise ResourceError(f"{path}: a {width} x {height} map needs about {need / 2**30:.2f} GiB to read, "
+                            f"but only {have / 2**30:.2f} GiB is available")
 
 
 def _load_exr(path):
@@ -28,8 +45,13 @@ def _load_exr(path):
     except ImportError as exc:  # the extension bundles it; a plain library install needs it
         raise EnvmapError(f"{path}: reading EXR needs the OpenEXR package (pip install OpenEXR)") from exc
     try:
+        with OpenEXR.File(path, header_only=True) as f:
+            box = f.header().get("dataWindow")
+        if box is not None:
+            (x0, y0), (x1, y1) = box
+            _check_size(path, int(y1) - int(y0) + 1, int(x1) - int(x0) + 1, 3 * 4 * 2)
         return _exr_pixels(OpenEXR, path)
-    except (OSError, RuntimeError, ValueError) as exc:  # what OpenEXR raises on unreadable files
+    except (OSError, RuntimeError, ValueError, TypeError) as exc:  # what OpenEXR raises on unreadable files
         raise EnvmapError(f"{path}: cannot read the image ({exc})") from exc
 
 
@@ -46,7 +68,9 @@ def _exr_pixels(OpenEXR, path):
             img = np.repeat(ch["Y"].pixels[..., None], 3, axis=-1)
         else:
             raise EnvmapError(f"{path}: no RGB channels (found {sorted(ch)})")
-    return np.ascontiguousarray(img, dtype=np.float32)
+    if img.dtype.kind != "f":
+        img = img.astype(np.float32)
+    return np.ascontiguousarray(img)
 
 
 # Radiance resolution line: the first axis is the one scanlines step along; "-Y" means
@@ -79,6 +103,13 @@ def _load_hdr(path):
     lines, width = int(slow_n), int(fast_n)
     if lines == 0 or width == 0:
         raise EnvmapError(f"{path}: the image is empty ({lines} x {width})")
+    # Every scanline takes at least 4 bytes, whatever its encoding: a header claiming more
+    # lines than the data can hold is refused before anything is allocated.
+    data_bytes = len(data) - line_end - 1
+    if lines * 4 > data_bytes:
+        raise EnvmapError(f"{path}: the header claims {width} x {lines} pixels, but the file holds only "
+                          f"{data_bytes} bytes of pixel data (truncated or corrupt)")
+    _check_size(path, lines, width, 4 + 12 + 12)
     rgbe = _decode_scanlines(np.frombuffer(data, np.uint8, offset=line_end + 1), lines, width, path)
     # Arrange as (rows top first, columns left first).
     if slow_axis == b"X":
@@ -90,12 +121,16 @@ def _load_hdr(path):
         rgbe = rgbe[::-1]
     if x_sign == b"-":
         rgbe = rgbe[:, ::-1]
-    e = rgbe[..., 3].astype(np.int32)
-    scale = np.where(e > 0, np.ldexp(1.0, e - 136), 0.0)
     # Mantissa x 2^(e - 136), as Blender's loader decodes it (Radiance's own tools add half a
-    # mantissa step): the lights then carry the energy the world shows in Blender.
-    img = rgbe[..., :3].astype(np.float64) * scale[..., None]
-    return np.ascontiguousarray(img, dtype=np.float32)
+    # mantissa step): the lights then carry the energy the world shows in Blender. Row by
+    # row into float32, without a float64 copy of the whole map.
+    img = np.empty(rgbe.shape[:2] + (3,), np.float32)
+    for r0 in range(0, rgbe.shape[0], 256):
+        block = rgbe[r0:r0 + 256]
+        e = block[..., 3].astype(np.int32)
+        scale = np.where(e > 0, np.ldexp(1.0, e - 136), 0.0)
+        img[r0:r0 + 256] = block[..., :3] * scale[..., None]
+    return img
 
 
 def _decode_scanlines(buf, lines, width, path):

@@ -7,13 +7,17 @@ colours move with the light; clouds and bright windows move.
     sky = SkyInterpolation(residual_a, residual_b)       # fit and transport once
     img = sky.at(0.5, 512, 1024)                           # (H, W, 3) float32, top row first
 """
+import os
+
 import numpy as np
 
+from .. import checks
 from ..errors import EnvmapError
 from ..interpolate import DisplacementInterpolation
-from ..progress import check_cancel, report
+from ..progress import Budget
 from .geometry import LUMA, direction_to_uv, map_energy, pixel_directions, pixel_solid_angles, validate
 from .lights import fibonacci_sphere
+from .summary import MapSummary
 
 # The sky moves at the spacing of a grid of this many rows (~3 degrees for 64): its light
 # (clouds, windows, the glow around the sun) is that coarse; finer detail cross-fades.
@@ -73,6 +77,15 @@ def sample(image, directions):
     return _bilinear(image, (1.0 - v) * h - 0.5, u * w - 0.5)
 
 
+def _sky_key(image, name):
+    """A residual sky as an array: an image as it is, or a MapSummary's residual cells (its
+    map less the concentrated light) as mean radiance on the cell grid."""
+    if isinstance(image, MapSummary):
+        grid = image.residual_grid()
+        return grid.energy / grid.solid[..., None]
+    return validate(image, name)[0]
+
+
 class SkyInterpolation:
     """Displacement interpolation between two skies, per colour channel, on the sphere.
 
@@ -81,12 +94,17 @@ class SkyInterpolation:
     the keys come back exactly and nothing jumps at them:
 
         sky(t) = DI(t) + (1 - t) (key_a - DI(0)) + t (key_b - DI(1))
+
+    ``image_a``, ``image_b``: residual skies as (H, W, 3) arrays, or MapSummary objects (the
+    residual of each map is then read off its cells: a production map is never copied).
     """
 
     def __init__(self, image_a, image_b, *, rows=SAMPLE_ROWS, neighbor=3, name=("map a", "map b"),
-                 progress=None, cancel=None):
-        a, _ = validate(image_a, name[0])
-        b, _ = validate(image_b, name[1])
+                 progress=None, cancel=None, max_seconds=None):
+        budget = Budget(progress, cancel, max_seconds, error=EnvmapError)
+        rows = checks.integer(rows, "rows", EnvmapError, low=4, high=1024)
+        a = _sky_key(image_a, name[0])
+        b = _sky_key(image_b, name[1])
         self.energy = (map_energy(a), map_energy(b))
         self.keys = (a, b)
         rows = min(rows, a.shape[0], b.shape[0])
@@ -96,7 +114,7 @@ class SkyInterpolation:
         # equirectangular grid itself the kernels would shrink towards the poles (their
         # widths come from neighbour distances) and leave stripes between the rows.
         dirs = fibonacci_sphere(max(64, int(4 * rows * rows / np.pi)))
-        report(progress, "sky", 0.0, "fit and transport")
+        budget.report("sky", 0.0, "fit and transport")
         # One plan for the three channels, solved on luminance: colours ride with the light
         # (a plan per channel would part them into fringes), and each channel's energy is
         # still linear in t.
@@ -104,9 +122,9 @@ class SkyInterpolation:
         self.moving = None
         if (fa @ LUMA).any() and (fb @ LUMA).any():   # else a black sky: it fades
             self.moving = DisplacementInterpolation(dirs, fa, dirs, fb, manifold="sphere", neighbor=neighbor,
-                                                    channel_weights=LUMA, cancel=cancel)
+                                                    channel_weights=LUMA, **budget.forward("sky interpolation"))
         self._details = {}
-        report(progress, "sky", 1.0, "fitted")
+        budget.report("sky", 1.0, "fitted")
 
     def _moved(self, t, rows):
         """The displaced part at t on a (rows, 2 rows) grid (zero for a black sky)."""
@@ -126,8 +144,9 @@ class SkyInterpolation:
         themselves at t = 0 and 1; in between, each channel's energy is exactly the linear
         blend of the keys' (the Gaussians' few-per-mille overlap outside the sphere's grid and
         the clipping of negative values scaled out)."""
-        if not 0.0 <= t <= 1.0:
-            raise EnvmapError(f"t must be in [0, 1], got {t!r}")
+        t = checks.number(t, "t", EnvmapError, low=0.0, high=1.0)
+        height = checks.integer(height, "height", EnvmapError, low=1, high=1 << 15)
+        width = checks.integer(width, "width", EnvmapError, low=1, high=1 << 16)
         if t in (0.0, 1.0):
             return resize(self.keys[int(t)], height, width).astype(np.float32)
         rows = min(height, EVALUATION_ROWS)
@@ -140,21 +159,32 @@ class SkyInterpolation:
         return out.astype(np.float32)
 
 
-def sky_frames(images, frames, height, width, *, names=None, progress=None, cancel=None):
-    """The in-between skies of a sequence of maps keyed at ``frames``: yields (frame, map)
-    for every frame from the first key to the last, one SkyInterpolation per segment."""
+def sky_frames(images, frames, height, width, *, names=None, progress=None, cancel=None, max_seconds=None):
+    """The in-between skies of a sequence of maps keyed at ``frames`` (strictly increasing
+    whole numbers, one per map): yields (frame, map) for every frame from the first key to
+    the last, one SkyInterpolation per segment. ``images``: residual skies or MapSummary
+    objects (as :class:`SkyInterpolation` takes them)."""
+    budget = Budget(progress, cancel, max_seconds, error=EnvmapError)
+    images = list(images)
+    frames = [checks.integer(f, f"frames[{k}]", EnvmapError) for k, f in enumerate(frames)]
     names = names or [f"map {k + 1}" for k in range(len(images))]
     if len(images) != len(frames) or len(images) < 2:
-        raise EnvmapError("give at least two maps, each with a frame")
+        raise EnvmapError(f"give at least two maps, each with a frame ({len(images)} maps, {len(frames)} frames)")
+    for k in range(len(frames) - 1):
+        if frames[k + 1] <= frames[k]:
+            raise EnvmapError(f"key frames must increase strictly: {names[k]} at {frames[k]}, "
+                              f"{names[k + 1]} at {frames[k + 1]}")
+    checks.integer(height, "height", EnvmapError, low=1, high=1 << 15)
+    checks.integer(width, "width", EnvmapError, low=1, high=1 << 16)
     total = frames[-1] - frames[0] + 1
     for k in range(len(images) - 1):
-        sky = SkyInterpolation(images[k], images[k + 1], name=(names[k], names[k + 1]), progress=progress,
-                               cancel=cancel)
+        sky = SkyInterpolation(images[k], images[k + 1], name=(names[k], names[k + 1]),
+                               **budget.forward("sky frames"))
         first = frames[k] if k == 0 else frames[k] + 1
         for frame in range(first, frames[k + 1] + 1):
-            check_cancel(cancel, "sky frames")
+            budget.check("sky frames")
             t = (frame - frames[k]) / (frames[k + 1] - frames[k])
-            report(progress, "sky frames", (frame - frames[0] + 1) / total, f"frame {frame}")
+            budget.report("sky frames", (frame - frames[0] + 1) / total, f"frame {frame}")
             yield frame, sky.at(t, height, width)
 
 
@@ -164,8 +194,16 @@ def save_exr(path, image):
         import OpenEXR
     except ImportError as exc:
         raise EnvmapError(f"{path}: writing EXR needs the OpenEXR package (pip install OpenEXR)") from exc
-    img = np.asarray(image, np.float32)
+    img = checks.array(image, "image", EnvmapError, ndims=(3,), dtype=np.float32, finite=False)
+    if img.shape[2] < 3 or img.shape[0] == 0 or img.shape[1] == 0:
+        raise EnvmapError(f"{path}: expected an (H, W, 3) image, got shape {img.shape}")
+    folder = os.path.dirname(os.path.abspath(os.fspath(path)))
+    if not os.path.isdir(folder):
+        raise EnvmapError(f"{path}: cannot write the image: the folder {folder} does not exist")
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     channels = {c: np.ascontiguousarray(img[..., k]) for k, c in enumerate("RGB")}
-    with OpenEXR.File(header, channels) as f:
-        f.write(str(path))
+    try:
+        with OpenEXR.File(header, channels) as f:
+            f.write(str(path))
+    except (OSError, RuntimeError, ValueError) as exc:
+        raise EnvmapError(f"{path}: cannot write the image ({exc})") from exc
