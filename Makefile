@@ -11,6 +11,8 @@ NATIVE_SRC := $(wildcard native/src/*) native/build_wheel.py native/python/displ
 WHEEL_STAMP := build/wheels/.stamp
 BUILD_PY := .venv/py313/bin/python
 PYTEST_ARGS ?=
+# Generated calls per C API function (and per transport fuzz) under the sanitizers.
+SANITIZE_EXAMPLES ?= 4000
 
 .PHONY: help setup native test demo extension bench sanitize fuzz clean
 # The stamps are real results (a built venv), not intermediates make may delete.
@@ -21,7 +23,7 @@ help:
 	@echo "make demo       set up and render the example scenes into out/"
 	@echo "make extension  build the installable Blender extension zips (one per platform) into dist/"
 	@echo "make bench      run the benchmarks in both environments (bench/results/, README tables)"
-	@echo "make sanitize   build the solver with ASan+UBSan and run the transport tests"
+	@echo "make sanitize   build the solver with ASan+UBSan, fuzz its C API and run the transport tests"
 	@echo "make fuzz       the long, randomised solver fuzz (not part of make test)"
 
 # One virtual environment per Blender generation, from pinned requirements.
@@ -78,8 +80,9 @@ sanitize: .venv/py311/.installed
 	  --extra-flags "-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined -g -O1"
 	.venv/py311/bin/pip install -q --force-reinstall --no-deps build/sanitize/wheels/*.whl
 	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)" ASAN_OPTIONS=detect_leaks=0 \
-	  .venv/py311/bin/python -m pytest -q tests/test_transport.py tests/test_transport_fuzz.py \
-	  tests/test_transport_scale.py -k "not 20k"; rc=$$?; \
+	  DI_FUZZ_EXAMPLES=$(SANITIZE_EXAMPLES) .venv/py311/bin/python -m pytest -q tests/test_native_fuzz.py \
+	  tests/test_transport.py tests/test_transport_fuzz.py tests/test_transport_scale.py tests/test_robustness.py \
+	  -k "not 20k and not time_limit and not progress_callback and not ctrl_c"; rc=$$?; \
 	.venv/py311/bin/pip install -q --force-reinstall --no-deps build/wheels/displacement_interpolation_native-*manylinux*.whl; \
 	exit $$rc
 

@@ -287,9 +287,9 @@ class DI_OT_image_to_stipples(LoadingOperator, bpy.types.Operator):
         self._images.release()  # only the pixels are needed
         self._pixels = px
         self._size = (px.shape[1], px.shape[0])
-        count, iterations, seed = self.count, self.iterations, self.seed
+        count, iterations, seed, limit = self.count, self.iterations, self.seed, prefs.time_limit(context)
         return lambda progress, cancel: stipple.stipple(px, count, iterations=iterations, seed=seed,
-                                                        progress=progress, cancel=cancel)
+                                                        progress=progress, cancel=cancel, max_seconds=limit)
 
     def finish(self, context, pts):
         radius = self.dot_radius or _auto_radius(self._size, self.count)
@@ -339,12 +339,14 @@ class DI_OT_animate_stipple_warp(LoadingOperator, bpy.types.Operator):
 
         def work(progress, cancel):
             # Each image's own stipples, in the first image's pixel frame; consecutive sets are
-            # paired optimally and the pairings chained, so every stipple has one path.
-            sets = [stipple.stipple(px, count, iterations=iterations, seed=seed + k, progress=progress, cancel=cancel)
+            # paired optimally and the pairings chained, so every stipple has one path. One
+            # time limit bounds the whole job.
+            budget = Budget(progress, cancel, limit)
+            sets = [stipple.stipple(px, count, iterations=iterations, seed=seed + k, **budget.forward("stippling"))
                     * (w0 / px.shape[1]) for k, px in enumerate(pixels)]
             chain = [np.arange(count)]
             for k in range(len(sets) - 1):
-                perm = stipple.pair(sets[k][chain[-1]], sets[k + 1], max_seconds=limit, progress=progress, cancel=cancel)
+                perm = stipple.pair(sets[k][chain[-1]], sets[k + 1], **budget.forward("stipple pairing"))
                 chain.append(perm)
             keyed = [s[idx] for s, idx in zip(sets, chain)]
             radii = [stipple.dot_radii(px, s * (px.shape[1] / w0), radius, variation) for px, s in zip(pixels, keyed)]

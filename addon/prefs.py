@@ -1,4 +1,4 @@
-"""Add-on preferences: a bound on solver time for every operator run."""
+"""Add-on preferences: a bound on the time of every operator run."""
 import bpy
 from bpy.props import FloatProperty
 
@@ -10,9 +10,10 @@ ADDON_ID = __package__.rsplit(".", 1)[0]
 class DI_Preferences(bpy.types.AddonPreferences):
     bl_idname = ADDON_ID
 
-    solver_time_limit: FloatProperty(name="Solver Time Limit", default=0.0, min=0.0, unit="TIME_ABSOLUTE",
-                                     description="Seconds a transport solve may take before it stops with an "
-                                                 "error (0: no limit)")
+    solver_time_limit: FloatProperty(name="Time Limit", default=0.0, min=0.0, unit="TIME_ABSOLUTE",
+                                     description="Seconds an operator's work (reading maps, stippling, fitting, "
+                                                 "transport, sky frames) may take before it stops with an error and "
+                                                 "leaves the scene as it was (0: no limit)")
 
     def draw(self, context):
         self.layout.prop(self, "solver_time_limit")

@@ -27,15 +27,22 @@ def pair_costs(x, y, metric, p=2.0, periods=None):
     """c(x, y) row by row (arrays broadcast over the leading axes; the last is the dimension):
     metric 'euclidean' (|x - y|^p), 'sphere' (great-circle distance^p) or 'torus'."""
     if metric == "euclidean":
-        d2 = ((x - y) ** 2).sum(-1)
-        return d2 if p == 2 else np.sqrt(d2) ** p
+        diff = x - y
+        return (diff ** 2).sum(-1) if p == 2 else _length(diff) ** p
     if metric == "sphere":
         return (2.0 * np.arctan2(np.linalg.norm(x - y, axis=-1), np.linalg.norm(x + y, axis=-1))) ** p
     if metric == "torus":
         d = np.abs(x - y) % periods
         d = np.minimum(d, periods - d)
-        return np.sqrt((d ** 2).sum(-1)) ** p
+        return _length(d) ** p
     raise TransportInputError(f"unknown metric {metric!r}")
+
+
+def _length(d):
+    """|d| along the last axis without overflowing where |d|^2 would (|d| up to 1e308)."""
+    top = np.abs(d).max(axis=-1)
+    safe = np.where(top > 0, top, 1.0)
+    return top * np.sqrt(((d / safe[..., None]) ** 2).sum(-1))
 
 
 @dataclass
@@ -147,7 +154,7 @@ def _centred(prob):
         span = 0.5 * np.minimum(hi - lo, prob.periods)
     else:
         span = hi - lo
-    return x, y, max(float(np.linalg.norm(span)) ** prob.p, 1e-300)
+    return x, y, max(float(_length(span)) ** prob.p, 1e-300)
 
 
 def _scanned_violation(prob, x, y, u, v):

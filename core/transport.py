@@ -424,8 +424,8 @@ def _closed_form(prob, budget):
 def _normalised(prob):
     """The problem moved to the origin and scaled to unit size where its coordinates are far
     from the origin or of extreme size (costs are translation invariant, and scaling by a
-    power of two is exact): (problem, scale of the costs), or (prob, None) when nothing was
-    needed. Refuses costs that float64 cannot hold."""
+    power of two is exact): (problem, e) with its costs 2^e times the original's, or (prob,
+    None) when nothing was needed. Refuses costs that float64 cannot hold."""
     if prob.cost is not None:
         # Only as far as the solver needs: its potentials reach (n + m) x the largest cost,
         # and scaling down further would flush the smallest costs to zero.
@@ -438,7 +438,7 @@ def _normalised(prob):
             k = -int(np.round(np.log2(top)))
         if k == 0:
             return prob, None
-        return prob.with_(cost=np.ascontiguousarray(np.ldexp(prob.cost, k))), 2.0 ** k
+        return prob.with_(cost=np.ascontiguousarray(np.ldexp(prob.cost, k))), k
     if prob.metric == "sphere":
         return prob, None
     both = np.concatenate([prob.x.min(0)[None], prob.x.max(0)[None], prob.y.min(0)[None], prob.y.max(0)[None]])
@@ -464,7 +464,7 @@ def _normalised(prob):
     if k:
         x, y = np.ldexp(x, k), np.ldexp(y, k)
         periods = None if periods is None else np.ldexp(periods, k)
-    return prob.with_(x=np.ascontiguousarray(x), y=np.ascontiguousarray(y), periods=periods), 2.0 ** (k * prob.p)
+    return prob.with_(x=np.ascontiguousarray(x), y=np.ascontiguousarray(y), periods=periods), k * prob.p
 
 
 def _native_solve(prob, budget, opts, warm):
@@ -521,12 +521,16 @@ def _solve(prob, budget, opts, warm=None):
     closed = _closed_form(prob, budget)
     if closed is not None:
         return closed
-    scaled, factor = _normalised(prob)
-    if factor is None:
+    scaled, exponent = _normalised(prob)
+    if exponent is None:
         return _native_solve(prob, budget, opts, warm)
     res = _native_solve(scaled, budget, opts, warm)
+
+    def back(duals):  # exact where the exponent is whole (every p = 1, 2, ...)
+        return np.ldexp(duals, -int(exponent)) if float(exponent).is_integer() else duals * 2.0 ** -exponent
+
     return TransportResult(res.source, res.target, res.mass, float(np.sum(res.mass * prob.costs(res.source, res.target))),
-                           res.u / factor, res.v / factor, res.status, res.iterations, res.rounds, res.warm_started)
+                           back(res.u), back(res.v), res.status, res.iterations, res.rounds, res.warm_started)
 
 
 def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost=None,

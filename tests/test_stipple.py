@@ -74,8 +74,10 @@ def test_bad_stipple_inputs():
         st.stipple(np.zeros((32, 32)), 0)
     with pytest.raises(st.StippleError, match="equal counts: 3 and 4"):
         st.pair(np.zeros((3, 2)), np.zeros((4, 2)))
-    with pytest.raises(st.StippleError, match="expected a 2-D"):
+    with pytest.raises(st.StippleError, match=r"image must be a 2-D or 3-D array, got shape \(2, 2, 2, 2\)"):
         st.density(np.zeros((2, 2, 2, 2)))
+    with pytest.raises(st.StippleError, match=r"expected a 2-D greyscale or \(H, W, 3/4\) image"):
+        st.density(np.zeros((2, 2, 5)))
 
 
 def test_20k_warp_between_different_images_is_collision_free():
