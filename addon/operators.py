@@ -197,18 +197,23 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
             self._warnings = [w for s in summaries for w in s.warnings]
             # Hybrid: only the concentrated part becomes lamps; the rest stays in the world.
             parts = [s.concentrated_grid if hybrid else s for s in summaries]
-            sets = [envmap.extract_lights(part, count, mode, name=name, **budget.forward("light extraction"))
-                    for part, name in zip(parts, names)]
-            lamps = envmap.interpolate_sequence(sets, **budget.forward("light interpolation"))
+
+            def light_sets(n):
+                return [envmap.extract_lights(part, n, mode, name=name, **budget.forward("light extraction"))
+                        for part, name in zip(parts, names)]
+
+            # "Lights" is the scene's lamp count: as many lights a map as keep the paths within it.
+            lamps, self._per_map = envmap.interpolate_within(light_sets, count, len(parts),
+                                                             per_channel=mode == "per_channel",
+                                                             **budget.forward("light interpolation"))
             sky = None
             if concentrated:
                 sky = envmap.visible_sun(summaries, solid_angle=solid_angle, names=names,
                                          **budget.forward("visible sun"))
-            if folder is not None:  # the residual skies move too: one EXR per frame, written aside
-                height = min(512, summaries[0].height)
-                for frame, img in envmap.sky_frames(summaries, frames, height, 2 * height, names=names,
-                                                    **budget.forward("sky frames")):
-                    envmap.save_exr(os.path.join(self._sky_partial, f"sky_{frame:04d}.exr"), img)
+            if folder is not None:  # the residual skies move too: a small motion layer a frame
+                for frame, layer in envmap.motion_frames(summaries, frames, names=names,
+                                                         **budget.forward("sky motion")):
+                    envmap.save_exr(os.path.join(self._sky_partial, f"sky_{frame:04d}.exr"), layer)
             return lamps, sky
 
         return work
@@ -236,11 +241,12 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
                                          glossy=discs is None)
             if self.hybrid or self.set_world:
                 # The world shows the user's own maps: the residual sky (each pixel's luminance
-                # capped at its map's tau) is formed in the shader, so nothing is written.
-                camera_taus = sky.taus if discs is not None else None
+                # capped at its map's tau) is formed in the shader, so nothing is written; the
+                # moving sky adds its motion layers to exactly those residuals.
+                camera_taus = sky.taus if discs is not None or sequence is not None else None
                 sun_lamps.build_world(context.scene, frames, self._maps, camera_taus=camera_taus,
                                       lighting_taus=sky.taus if self.hybrid else None, discs=discs,
-                                      camera_sequence=sequence)
+                                      motion_sequence=sequence)
         except BaseException:
             if sequence is not None and sequence.name in bpy.data.images and sequence.users == 0:
                 bpy.data.images.remove(sequence)
@@ -255,8 +261,9 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
         elif discs is None and sky is not None and self.visible_sky != "CROSSFADE":
             kind += "; a map has no concentrated light, so the camera sees the maps cross-faded"
         note = _other_lamps_note(context, scene_data.ROLE_LAMPS)
-        return _with_warnings(f"{paths.lamps} lamps keyed over frames {frames[0]}-{frames[-1]} "
-                              f"in '{coll.name}' ({kind}){note}", self._warnings)
+        per_map = f"{self._per_map} lights a map{' and channel' if self.mode == 'per_channel' else ''}"
+        return _with_warnings(f"{paths.lamps} lamps ({per_map}, {self.count} asked for) keyed over frames "
+                              f"{frames[0]}-{frames[-1]} in '{coll.name}' ({kind}){note}", self._warnings)
 
 
 def _auto_radius(size, count):

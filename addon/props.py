@@ -15,9 +15,10 @@ LIGHT_MODES = [
 VISIBLE_SKY = [
     ("SUN_DISCS", "Moving Sun", "The camera and reflections see each map's residual sky cross-faded and its "
                                 "concentrated light (the sun) as discs that move with the lamps"),
-    ("MOVING_SKY", "Moving Sky", "As Moving Sun, and the rest of the sky moves too (clouds, bright windows): "
-                                 "in-between skies by displacement interpolation, written as EXR frames next to the "
-                                 "saved .blend (a render farm needs that folder)"),
+    ("MOVING_SKY", "Moving Sky", "As Moving Sun, and the rest of the sky moves too (clouds, the glow round the sun): "
+                                 "the maps at their own resolution plus a small motion layer a frame (displacement "
+                                 "interpolation), written as EXR files next to the saved .blend (a render farm needs "
+                                 "that folder)"),
     ("CROSSFADE", "Cross-fade", "The camera sees the maps cross-faded: half way, two half-bright suns"),
 ]
 
@@ -45,7 +46,8 @@ class DI_Settings(bpy.types.PropertyGroup):
     envmaps: CollectionProperty(type=DI_ListItem, name="Environment Maps")
     envmap_index: IntProperty(name="Active Map", default=0, min=0)
     light_count: IntProperty(name="Lights", default=defaults.LIGHT_COUNT, min=1, max=5000,
-                             description="Lights per map (per channel in Per Channel mode)")
+                             description="Sun lamps in the scene, at most: one map gives this many; between maps, "
+                                         "as many lights a map as keep the moving lamps within it")
     light_mode: EnumProperty(name="Mode", items=LIGHT_MODES, default="luminance")
     set_world: BoolProperty(name="Camera Sees Maps", default=True,
                             description="World shows the cross-faded maps to the camera; lamps do the lighting")

@@ -94,29 +94,60 @@ def _capped(nt, color, tau):
     return out.outputs["Vector"]
 
 
-def _crossfade(nt, coord, images, frames, action, taus=None):
-    """Background shaders of each image (its residual sky where ``taus`` gives its cap),
-    mixed over the key frames; returns the shader socket."""
-    current = None
-    for k, img in enumerate(images):
+def _textures(nt, coord, images):
+    """An Environment Texture per map, its colour clamped at 0 (negative, NaN pixels: black)."""
+    out = []
+    for img in images:
         tex = nt.nodes.new("ShaderNodeTexEnvironment")
         tex.image = img
         nt.links.new(coord.outputs["Generated"], tex.inputs["Vector"])
-        bg = nt.nodes.new("ShaderNodeBackground")
-        color = tex.outputs["Color"] if taus is None else _capped(nt, tex.outputs["Color"], taus[k])
-        nt.links.new(color, bg.inputs["Color"])
-        if current is None:
-            current = bg.outputs["Background"]
+        positive = nt.nodes.new("ShaderNodeVectorMath")
+        positive.operation = "MAXIMUM"
+        nt.links.new(tex.outputs["Color"], positive.inputs[0])
+        positive.inputs[1].default_value = (0.0, 0.0, 0.0)
+        out.append(positive.outputs["Vector"])
+    return out
+
+
+def _sky_colour(nt, colours, frames, taus=None, motion=None, action="DI World keys"):
+    """The maps cross-faded over the key frames (each capped at its tau where ``taus`` is
+    given: the residual sky), plus the ``motion`` layer, clamped at 0: sum_k w_k(t) map_k +
+    M(t), with w_k keyed 1 at its own key frame and 0 at the others. At a key frame that is
+    the map itself, exactly (x 1, + 0 x the others, + a zero layer)."""
+    total = None
+    for k, colour in enumerate(colours):
+        if taus is not None:
+            colour = _capped(nt, colour, taus[k])
+        if len(colours) > 1:
+            weighted = nt.nodes.new("ShaderNodeVectorMath")
+            weighted.operation = "SCALE"
+            weighted.name = weighted.label = f"DI Sky weight {k}"
+            nt.links.new(colour, weighted.inputs[0])
+            weights = np.zeros(len(frames))
+            weights[k] = 1.0
+            keys.set_keys(nt, f'nodes["{weighted.name}"].inputs[3].default_value', 0, frames, weights, action_name=action)
+            colour = weighted.outputs["Vector"]
+        if total is None:
+            total = colour
             continue
-        mix = nt.nodes.new("ShaderNodeMixShader")
-        nt.links.new(current, mix.inputs[1])
-        nt.links.new(bg.outputs["Background"], mix.inputs[2])
-        mix.inputs[0].default_value = 0.0
-        if frames is not None:
-            keys.set_keys(nt, f'nodes["{mix.name}"].inputs[0].default_value', 0,
-                          [frames[k - 1], frames[k]], [0.0, 1.0], action_name=action)
-        current = mix.outputs["Shader"]
-    return current
+        add = nt.nodes.new("ShaderNodeVectorMath")
+        add.operation = "ADD"
+        nt.links.new(total, add.inputs[0])
+        nt.links.new(colour, add.inputs[1])
+        total = add.outputs["Vector"]
+    if motion is not None:
+        add = nt.nodes.new("ShaderNodeVectorMath")
+        add.operation = "ADD"
+        add.name = add.label = "DI Sky motion"
+        nt.links.new(total, add.inputs[0])
+        nt.links.new(motion, add.inputs[1])
+        clamp = nt.nodes.new("ShaderNodeVectorMath")
+        clamp.operation = "MAXIMUM"
+        clamp.name = clamp.label = "DI Sky clamp"
+        nt.links.new(add.outputs["Vector"], clamp.inputs[0])
+        clamp.inputs[1].default_value = (0.0, 0.0, 0.0)
+        total = clamp.outputs["Vector"]
+    return total
 
 
 def _every_frame(frames):
@@ -200,46 +231,52 @@ def _sun_discs(nt, direction, discs, frames):
 
 
 def sky_sequence(first_file, frames):
-    """An image sequence (the in-between skies, one EXR per frame named by its frame number,
-    the first at frames[0]), referenced relative to the .blend."""
+    """An image sequence (the moving sky's motion layers, one EXR per frame named by its
+    frame number, the first at frames[0]), referenced relative to the .blend."""
     img = scene_data.tag(bpy.data.images.load(first_file), scene_data.ROLE_RESIDUAL)
     img.source = "SEQUENCE"
     img.filepath = bpy.path.relpath(first_file)
+    img.colorspace_settings.is_data = True   # signed radiance, not a picture: no colour transform
     return img
 
 
 def _sequence(nt, coord, img, frames):
+    """The motion layer of the current frame, as a colour socket (bilinear lookups: a cubic
+    one would overshoot the bound that keeps the sky non-negative)."""
     tex = nt.nodes.new("ShaderNodeTexEnvironment")
     tex.image = img
+    tex.interpolation = "Linear"
+    tex.name = tex.label = "DI Sky motion layer"
     user = tex.image_user
     user.frame_start = frames[0]            # scene frame of the first file ...
     user.frame_offset = frames[0] - 1       # ... whose number is that frame
     user.frame_duration = frames[-1] - frames[0] + 1
     user.use_auto_refresh = True
     nt.links.new(coord.outputs["Generated"], tex.inputs["Vector"])
-    bg = nt.nodes.new("ShaderNodeBackground")
-    nt.links.new(tex.outputs["Color"], bg.inputs["Color"])
-    return bg.outputs["Background"]
+    return tex.outputs["Color"]
 
 
-def build_world(scene, frames, maps, camera_taus=None, lighting_taus=None, discs=None, camera_sequence=None):
+def build_world(scene, frames, maps, camera_taus=None, lighting_taus=None, discs=None, motion_sequence=None):
     """A world of our own over the user's ``maps`` (Blender images, one per key). Camera rays
     see the maps cross-faded over the key frames, each capped at its ``camera_taus`` (the
-    residual sky; None: the maps as they are), or ``camera_sequence`` (an image sequence of
-    in-between skies), and, with ``discs`` (envmap.LightPaths of the maps' concentrated
-    light), the moving sun discs on top; glossy rays then see the same (the lamps are hidden
-    from them). All other rays see black, so the lamps alone light the scene, or with
-    ``lighting_taus`` (hybrid lighting) the residual maps, cross-faded the same way."""
+    residual sky; None: the maps as they are), plus ``motion_sequence`` (the moving sky's
+    motion layers, an image sequence) and, with ``discs`` (envmap.LightPaths of the maps'
+    concentrated light), the moving sun discs on top; glossy rays then see the same (the
+    lamps are hidden from them). All other rays see black, so the lamps alone light the
+    scene, or with ``lighting_taus`` (hybrid lighting) the residual maps, cross-faded and
+    moving the same way."""
     world = scene_data.tag(bpy.data.worlds.new("DI World"), scene_data.ROLE_WORLD)
     try:
         nt = keys.ensure_nodes(world)
         nt.nodes.clear()
         out = nt.nodes.new("ShaderNodeOutputWorld")
         coord = nt.nodes.new("ShaderNodeTexCoord")
-        if camera_sequence is not None:
-            current = _sequence(nt, coord, camera_sequence, frames)
-        else:
-            current = _crossfade(nt, coord, maps, frames, "DI World keys", camera_taus)
+        colours = _textures(nt, coord, maps)
+        motion = _sequence(nt, coord, motion_sequence, frames) if motion_sequence is not None else None
+        sky = nt.nodes.new("ShaderNodeBackground")
+        camera_colour = _sky_colour(nt, colours, frames, camera_taus, motion)
+        nt.links.new(camera_colour, sky.inputs["Color"])
+        current = sky.outputs["Background"]
         if discs is not None:
             direction = nt.nodes.new("ShaderNodeVectorMath")
             direction.operation = "NORMALIZE"
@@ -251,7 +288,11 @@ def build_world(scene, frames, maps, camera_taus=None, lighting_taus=None, discs
             nt.links.new(sun.outputs["Background"], add.inputs[1])
             current = add.outputs["Shader"]
         if lighting_taus is not None:
-            other = _crossfade(nt, coord, maps, frames, "DI World keys", lighting_taus)
+            light = nt.nodes.new("ShaderNodeBackground")
+            same = camera_taus is not None and list(lighting_taus) == list(camera_taus)
+            nt.links.new(camera_colour if same else _sky_colour(nt, colours, frames, lighting_taus, motion),
+                         light.inputs["Color"])
+            other = light.outputs["Background"]
         else:
             black = nt.nodes.new("ShaderNodeBackground")
             black.inputs["Strength"].default_value = 0.0
@@ -287,6 +328,6 @@ def build_world(scene, frames, maps, camera_taus=None, lighting_taus=None, discs
     for img in list(bpy.data.images):
         if scene_data.owned(img, scene_data.ROLE_RESIDUAL) and img.users == 0:
             bpy.data.images.remove(img)
-    if camera_sequence is not None:
-        scene_data.restore_names([camera_sequence])
+    if motion_sequence is not None:
+        scene_data.restore_names([motion_sequence])
     return world

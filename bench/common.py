@@ -77,6 +77,7 @@ def env_tag():
     return f"py{sys.version_info[0]}{sys.version_info[1]}"
 
 
+ROOT_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 
 

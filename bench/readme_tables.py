@@ -215,8 +215,70 @@ def quality_table():
     return "\n".join(lines) + "\n\nOne run each, from " + provenance(d, "quality-<env>.json") + "."
 
 
+def production_table():
+    runs = {env: load("production_maps", env) for env in ENVS}
+    if not any(runs.values()):
+        return "(no results yet: run `make bench`)"
+    by = {env: {(r["width"], r["operator"]): r for r in d["rows"]} for env, d in runs.items() if d}
+    keys = list(dict.fromkeys((r["width"], r["operator"]) for d in runs.values() if d for r in d["rows"]))
+    label = {"lights": "Environment Map to Lights (one map)", "animate": "Animate Between (two maps, Moving Sun)"}
+    lines = ["| map | operator | " + " | ".join(f"{ENVS[e]}: s / peak GB" for e in by) + " |",
+             "|---|---|" + "---|" * len(by)]
+    for width, op in keys:
+        cells = []
+        for b in by.values():
+            r = b.get((width, op))
+            cells.append("–" if r is None else f"{r['seconds']:.1f} / {r['peak_mb'] / 1024:.2f}")
+        lines.append(f"| {width // 1024}k × {width // 2048}k | {label[op]} | " + " | ".join(cells) + " |")
+    d = next(v for v in runs.values() if v)
+    return "
+".join(lines) + ("
+
+One run each, every operator in a fresh process of an environment with only bpy "
+                               "and the installed Linux zip; peak = the process's peak resident memory, Blender's "
+                               "own included. From " + provenance(d, "production_maps-<env>.json") + ".")
+
+
+def robustness_table():
+    runs = {env: load("robustness", env) for env in ENVS}
+    if not any(runs.values()):
+        return "(no results yet: run `make bench`)"
+    by = {env: {r["case"]: r for r in d["rows"]} for env, d in runs.items() if d}
+    cases = list(dict.fromkeys(r["case"] for d in runs.values() if d for r in d["rows"]))
+    lines = ["| problem | " + " | ".join(f"{ENVS[e]}: s" for e in by) + " | certified | target s |",
+             "|---|" + "---|" * (len(by) + 2)]
+    for case in cases:
+        rows = [b.get(case) for b in by.values()]
+        ok = all(r is None or r["certified"] for r in rows)
+        target = next((r["target_s"] for r in rows if r and r.get("target_s")), None)
+        lines.append(f"| {case} | " + " | ".join("–" if r is None else sec(r["seconds"]) for r in rows) +
+                     f" | {'yes' if ok else 'NO'} | {'–' if target is None else f'≤ {target:g}'} |")
+    limits = [(env, d["time_limit"]) for env, d in runs.items() if d and d.get("time_limit")]
+    text = "; ".join(f"{ENVS[e]}: {t['outcome']} after {t['seconds']:.2f} s" for e, t in limits)
+    case = limits[0][1]["case"] if limits else ""
+    mem = {env: d.get("memory", []) for env, d in runs.items() if d}
+    mem_lines = []
+    for env, rows in mem.items():
+        if rows:
+            mem_lines.append(f"{ENVS[env]}: " + ", ".join(f"{num(r['n'])} points {r['peak_mb']:.0f} MB measured / "
+                                                         f"{r['estimate_mb']:.0f} MB estimated" for r in rows))
+    d = next(v for v in runs.values() if v)
+    return "
+".join(lines) + (f"
+
+{case}: {text}." if limits else "") + \
+        ("
+
+Peak memory of a solve (random masses, n × n, a fresh process each) against the estimate "
+         "`solve` checks before it starts: " + "; ".join(mem_lines) + "." if mem_lines else "") + \
+        f"
+
+From {provenance(d, 'robustness-<env>.json')}."
+
+
 TABLES = {"quality": quality_table, "transport": transport_table, "dotmark": dotmark_table, "interpolate": interpolate_table,
-          "render": render_table, "stipples": stipple_table}
+          "render": render_table, "stipples": stipple_table, "production": production_table,
+          "robustness": robustness_table}
 
 
 def main():

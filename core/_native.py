@@ -14,7 +14,7 @@ _c_double_p = ctypes.POINTER(ctypes.c_double)
 _c_int32_p = ctypes.POINTER(ctypes.c_int32)
 _c_int64_p = ctypes.POINTER(ctypes.c_int64)
 
-ABI_VERSION = 7
+ABI_VERSION = 8
 METRIC_CODES = {"dense": 0, "euclidean": 1, "sphere": 2, "torus": 3}
 STATUS_NAMES = {0: "optimal", 1: "iteration_limit", 2: "time_limit", 3: "cancelled",
                 -1: "input_error", -2: "out_of_memory", -3: "internal_error"}
@@ -46,6 +46,7 @@ class _GaussRequest(ctypes.Structure):
         ("kernels", ctypes.c_int64), ("points", ctypes.c_int64),
         ("centers", _c_double_p), ("sigma", _c_double_p), ("weight", _c_double_p), ("query", _c_double_p),
         ("query_dim", ctypes.c_int32), ("cutoff", ctypes.c_double), ("threads", ctypes.c_int32),
+        ("channels", ctypes.c_int32),
     ]
 
 
@@ -190,19 +191,22 @@ def solve(a, b, metric, x, y, cost, periods, p, threads, shortlist, tolerance, b
                   ctypes.cast(err, ctypes.c_char_p), len(err))
     control = Control()
     outcome = {}
-    keep = (a, b, x, y, cost, periods, guide, ws, wt, wm)  # alive until the thread is joined
+    done = threading.Event()
+    keep = (a, b, x, y, cost, periods, guide, ws, wt, wm)  # alive until the solve has returned
 
     def work():
-        outcome["code"] = lib.di_solve(ctypes.byref(req), ctypes.byref(res), control._handle)
+        try:
+            outcome["code"] = lib.di_solve(ctypes.byref(req), ctypes.byref(res), control._handle)
+        finally:
+            done.set()
 
+    # The wait is on an Event, not on Thread.join: a Ctrl-C that interrupts join can leave
+    # the thread reported as ended while it runs on (Python 3.11), and then no cancel is sent.
     worker = threading.Thread(target=work, name="di-transport", daemon=True)
     worker.start()
     stopped_by = None
     try:
-        while worker.is_alive():
-            worker.join(POLL_SECONDS)
-            if not worker.is_alive():
-                break
+        while not done.wait(POLL_SECONDS):
             if budget.cancelled():
                 control.cancel()
             elif budget.deadline is not None and budget.remaining() <= 0:
@@ -213,13 +217,15 @@ def solve(a, b, metric, x, y, cost, periods, p, threads, shortlist, tolerance, b
                 budget.report("transport", None, f"{info['phase']}: {info['iterations']} pivots, "
                                                  f"{info['rounds']} pricing rounds")
     finally:
-        if worker.is_alive():
+        if not done.is_set():
             control.cancel()
-            while worker.is_alive():
+            while True:
                 try:
-                    worker.join(POLL_SECONDS)
+                    if done.wait(POLL_SECONDS):
+                        break
                 except KeyboardInterrupt:  # a second Ctrl-C: keep waiting, the solve is stopping
                     control.cancel()
+        worker.join()  # the solve has returned: the thread ends at once
     del keep
     code = outcome.get("code", -3)
     if stopped_by == "time_limit" and STATUS_NAMES.get(code) == "cancelled":
@@ -239,22 +245,25 @@ def solve(a, b, metric, x, y, cost, periods, p, threads, shortlist, tolerance, b
 
 def gaussian_sum(centers, sigma, weight, query, cutoff, metric, threads=0):
     """sum_i weight_i exp(-d(c_i, q)^2 / 2 sigma_i^2) over d <= cutoff sigma_i at every query
-    point (metric 'euclidean' or 'sphere'); the arrays' own shapes are what the library is
-    told, so it refuses any mismatch."""
+    point (metric 'euclidean' or 'sphere'). ``weight``: (kernels,), or (kernels, C) for C
+    channels at once (then the result is (points, C)). The arrays' own shapes are what the
+    library is told, so it refuses any mismatch."""
     lib = library()
     centers, query = np.ascontiguousarray(centers, np.float64), np.ascontiguousarray(query, np.float64)
     sigma, weight = np.ascontiguousarray(sigma, np.float64), np.ascontiguousarray(weight, np.float64)
-    if centers.ndim != 2 or query.ndim != 2 or sigma.shape != (centers.shape[0],) or weight.shape != sigma.shape:
+    channels = 1 if weight.ndim == 1 else weight.shape[1]
+    if centers.ndim != 2 or query.ndim != 2 or sigma.shape != (centers.shape[0],) or \
+            weight.shape[0] != sigma.shape[0] or weight.ndim not in (1, 2):
         raise InputError(f"gaussian sum: centres {centers.shape}, widths {sigma.shape}, weights {weight.shape} "
                          f"and queries {query.shape} do not fit together")
-    out = np.empty(query.shape[0], np.float64)
+    out = np.empty((query.shape[0], channels), np.float64)
     err = ctypes.create_string_buffer(512)
     req = _GaussRequest(centers.shape[1], METRIC_CODES[metric], centers.shape[0], query.shape[0],
                         _ptr(centers, ctypes.c_double), _ptr(sigma, ctypes.c_double), _ptr(weight, ctypes.c_double),
-                        _ptr(query, ctypes.c_double), query.shape[1], float(cutoff), int(threads))
+                        _ptr(query, ctypes.c_double), query.shape[1], float(cutoff), int(threads), channels)
     code = lib.di_gaussian_sum(ctypes.byref(req), _ptr(out, ctypes.c_double), err, len(err))
     raise_for_status(code, err.value.decode("utf-8", "replace"), "gaussian sum")
-    return out
+    return out[:, 0] if weight.ndim == 1 else out
 
 
 def kd_cells(points, rounds):

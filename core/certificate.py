@@ -109,7 +109,9 @@ def verify(result, a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=N
     row = np.bincount(src, weights=mass, minlength=n)
     col = np.bincount(tgt, weights=mass, minlength=m)
     marginal = float(max(np.abs(row - prob.a).max(), np.abs(col - prob.b).max()) / max(total, 1e-300))
-    if marginal > 1e-12:
+    # Totals that differ (within solve's mass_rtol) cannot both be met: allow their own gap.
+    gap_of_totals = abs(total - float(prob.b.sum())) / max(total, 1e-300)
+    if marginal > 1e-12 + gap_of_totals:
         failures.append(f"marginals off by {marginal:.3g}")
     if (mass < 0).any():
         failures.append("negative plan mass")

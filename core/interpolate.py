@@ -112,40 +112,53 @@ def nonnegative_least_squares(A, f, target=1e-3, max_iter=3000, x0=None, lip=Non
     """min ||A w - f||_2 subject to w >= 0 for a sparse A, by accelerated projected gradient
     (FISTA with adaptive restart). Stops once ||A w - f|| <= target * ||f||, once 100
     iterations improved the residual by less than ``stall`` (relative: the target cannot be
-    reached, e.g. a hard edge the kernels cannot follow), or at max_iter.
+    reached, e.g. a hard edge the kernels cannot follow), or at max_iter. ``f`` (N,) or
+    (N, C): C independent problems on one matrix, iterated together (each column restarts
+    and stops on its own; a sparse product with C columns costs far less than C products).
     ``lip``: A's :func:`lipschitz_constant`, when the caller has it; ``budget``: a
-    progress.Budget checked every 10 iterations (cancel, time limit)."""
+    progress.Budget checked every 10 iterations (cancel, time limit). Returns (w, residual)
+    of the shape of f's columns."""
+    one = np.ndim(f) == 1
+    f = np.asarray(f, float).reshape(f.shape[0], -1)
+    cols = f.shape[1]
     At = A.T.tocsr()
     if lip is None:
         lip = lipschitz_constant(A)
-    w = np.maximum(x0, 0.0) if x0 is not None else np.zeros(A.shape[1])
-    z, tk = w.copy(), 1.0
-    norm_f = float(np.linalg.norm(f))
-    best_w, best_r = w, np.inf
-    history = []                          # best residual at every 10th iteration
+    w = np.maximum(np.asarray(x0, float).reshape(-1, cols), 0.0) if x0 is not None else np.zeros((A.shape[1], cols))
+    z, tk = w.copy(), np.ones(cols)
+    norm_f = np.linalg.norm(f, axis=0)
+    best_w, best_r = w.copy(), np.full(cols, np.inf)
+    history = []                          # best residuals at every 10th iteration
+    active = np.ones(cols, bool)          # columns still iterating
     for it in range(max_iter):
         r = A @ z - f
         w_new = np.maximum(z - (At @ r) / lip, 0.0)
         t_new = 0.5 * (1.0 + np.sqrt(1.0 + 4.0 * tk * tk))
         step = w_new - w
-        if np.dot(z - w_new, step) > 0:  # restart momentum when it points uphill
-            t_new, z = 1.0, w_new.copy()
-        else:
-            z = w_new + ((tk - 1.0) / t_new) * step
-        w, tk = w_new, t_new
+        restart = np.einsum("ij,ij->j", z - w_new, step) > 0  # momentum pointing uphill
+        t_new = np.where(restart, 1.0, t_new)
+        z = np.where(restart, w_new, w_new + ((tk - 1.0) / t_new) * step)
+        w = np.where(active, w_new, w)
+        z = np.where(active, z, w)
+        tk = t_new
         if it % 10 == 0:
             if budget is not None:
                 budget.check("the RBF fit")
-            res = float(np.linalg.norm(A @ w - f))
-            if res < best_r:
-                best_w, best_r = w, res
-            if res <= target * norm_f:
+            res = np.linalg.norm(A @ w - f, axis=0)
+            better = res < best_r
+            best_w[:, better] = w[:, better]
+            best_r = np.where(better, res, best_r)
+            history.append(best_r.copy())
+            active &= ~(res <= target * norm_f)
+            if len(history) > 11:
+                active &= ~(best_r > (1.0 - stall) * history[-12])
+            if not active.any():
                 break
-            history.append(best_r)
-            if len(history) > 10 and best_r > (1.0 - stall) * history[-11]:
-                break
-    res = float(np.linalg.norm(A @ w - f))
-    return (w, res) if res <= best_r else (best_w, best_r)
+    res = np.linalg.norm(A @ w - f, axis=0)
+    final = np.where(res <= best_r, 1.0, 0.0).astype(bool)
+    out_w = np.where(final, w, best_w)
+    out_r = np.where(final, res, best_r)
+    return (out_w[:, 0], float(out_r[0])) if one else (out_w, out_r)
 
 
 class KernelSystem:
@@ -195,7 +208,9 @@ def fit_rbf(manifold, points, values, neighbor=10, cutoff=4.0, sigma=None, targe
             system=None, prune=PRUNE, budget=None):
     """Non-negative least squares fit of Gaussian RBFs centred at the samples (Eq. 2), on a
     truncated (sparse) kernel matrix (``system``: a KernelSystem of these samples to reuse).
-    Weights below ``prune`` times the largest are set to zero; the residual includes that."""
+    ``values`` (n,) or (n, C): C channels fitted at once on the same kernels (weights (n, C),
+    residual the worst channel's). Weights below ``prune`` times the column's largest are
+    set to zero; the residual includes that."""
     values = np.asarray(values, float)
     if (values < 0).any():
         raise InterpolationError("fit_rbf needs non-negative values (split signed functions first)")
@@ -203,20 +218,22 @@ def fit_rbf(manifold, points, values, neighbor=10, cutoff=4.0, sigma=None, targe
         sigma, cutoff = system.sigma, system.cutoff
     elif sigma is None:
         sigma = neighbor_widths(manifold, points, neighbor)
-    norm_f = float(np.linalg.norm(values))
-    if norm_f == 0:
-        return RBFFit(points, sigma, np.zeros(points.shape[0]), 0.0)
+    norm_f = np.linalg.norm(values.reshape(values.shape[0], -1), axis=0)
+    if not norm_f.any():
+        return RBFFit(points, sigma, np.zeros(values.shape), 0.0)
     if system is None:
         system = KernelSystem(manifold, points, sigma, cutoff)
     # Unknowns scaled to unit kernel peaks keep the problem well scaled; the start is the
     # samples' values themselves divided by each kernel's local overlap (a partition of unity).
-    x0 = values / np.maximum(system.overlap, 1e-300)
+    overlap = np.maximum(system.overlap, 1e-300)
+    x0 = values / (overlap[:, None] if values.ndim == 2 else overlap)
     ws, _ = nonnegative_least_squares(system.scaled, values, target=target, max_iter=max_iter, x0=x0, lip=system.lip,
                                       budget=budget)
-    w = ws / system.peak
+    w = ws / (system.peak[:, None] if values.ndim == 2 else system.peak)
     if prune > 0 and w.size:
-        w = np.where(w >= prune * w.max(), w, 0.0)
-    residual = float(np.linalg.norm(system.A @ w - values) / norm_f)
+        w = np.where(w >= prune * w.max(axis=0), w, 0.0)
+    err = np.linalg.norm((system.A @ w - values).reshape(values.shape[0], -1), axis=0)
+    residual = float(np.max(np.where(norm_f > 0, err / np.maximum(norm_f, 1e-300), 0.0)))
     return RBFFit(points, sigma, w, residual)
 
 
@@ -234,7 +251,8 @@ def gaussian_smooth(manifold, points, values, scale, max_neighbors=400, seed=0):
     if np.mean(counts) > max_neighbors:
         keep = np.sort(np.random.default_rng(seed).choice(n, size=max(1, int(n * max_neighbors / np.mean(counts))), replace=False))
     K = kernel_values(manifold, points[keep], np.full(keep.size, scale), points, 3.0)
-    return (K @ values[keep]) / np.maximum(K @ np.ones(keep.size), 1e-300)
+    norm = np.maximum(K @ np.ones(keep.size), 1e-300)
+    return (K @ values[keep]) / (norm[:, None] if np.ndim(values) == 2 else norm)
 
 
 def default_band_scale(manifold, points, bands):
@@ -284,10 +302,10 @@ class DisplacementInterpolation:
     ----------
     samples_f, values_f : array_like, shapes (n, d) and (n,) or (n, C)
         Samples of f (any positions; unit vectors on the sphere) and its values. With C
-        channels (a colour image: non-negative, one band), one transport plan moves them
-        all: the plan is solved on ``channel_weights`` . values, and each particle carries
-        its channels' share, so colours travel with the light instead of drifting apart,
-        and each channel's integral is still linear in t.
+        channels (a colour image), one transport plan per band and sign moves them all: the
+        plan is solved on ``channel_weights`` . values, and each particle carries its
+        channels' share, so colours travel with the light instead of drifting apart, and
+        each channel's integral is still linear in t.
     samples_g, values_g : array_like, shapes (m, d) and (m,)
         The same for g.
     manifold : {'euclidean', 'sphere', 'torus'}
@@ -309,6 +327,9 @@ class DisplacementInterpolation:
         luminance weights for colour).
     method : {'rbf', 'inverse_cdf'}
         'inverse_cdf' is the closed-form 1-D special case (section 3.5).
+    fit_target, fit_iterations : float, int
+        The RBF fits stop once their relative residual is below ``fit_target``, once it
+        stalls, or after ``fit_iterations`` iterations.
     progress, cancel
         As for :func:`transport.solve`.
 
@@ -320,8 +341,10 @@ class DisplacementInterpolation:
 
     def __init__(self, samples_f, values_f, samples_g, values_g, *, manifold="euclidean", neighbor=10,
                  bands=1, periods=None, band_scale=None, p=2, cutoff=4.0, channel_weights=None, method="rbf",
-                 progress=None, cancel=None, max_seconds=None):
+                 fit_target=1e-3, fit_iterations=3000, progress=None, cancel=None, max_seconds=None):
         budget = Budget(progress, cancel, max_seconds, error=InterpolationError)
+        self.fit_target = checks.number(fit_target, "fit_target", InterpolationError, low=0.0, high=1.0, low_open=True)
+        self.fit_iterations = checks.integer(fit_iterations, "fit_iterations", InterpolationError, low=1)
         self.manifold = make_manifold(checks.choice(manifold, "manifold", InterpolationError,
                                                     ("euclidean", "sphere", "torus")), periods)
         self.method = checks.choice(method, "method", InterpolationError, ("rbf", "inverse_cdf"))
@@ -368,7 +391,7 @@ class DisplacementInterpolation:
         sig_f = neighbor_widths(self.manifold, xf, neighbor)
         sig_g = neighbor_widths(self.manifold, xg, neighbor)
         if self.channels is not None:
-            self._setup_channels(sig_f, sig_g, bands, cutoff, channel_weights, budget)
+            self._setup_channels(sig_f, sig_g, bands, band_scale, cutoff, channel_weights, budget)
             return
         if band_scale is None:
             band_scale = default_band_scale(self.manifold, np.concatenate([xf, xg]), int(bands))
@@ -391,8 +414,10 @@ class DisplacementInterpolation:
                     systems = [KernelSystem(self.manifold, xf, sig_f, cutoff)]
                     same = systems[0].same_as(xg, sig_g)
                     systems.append(systems[0] if same else KernelSystem(self.manifold, xg, sig_g, cutoff))
-                ff = fit_rbf(self.manifold, xf, pf, system=systems[0], budget=budget)
-                fg = fit_rbf(self.manifold, xg, pg, system=systems[1], budget=budget)
+                fits = [fit_rbf(self.manifold, x, part, system=system, target=self.fit_target,
+                                max_iter=self.fit_iterations, budget=budget)
+                        for x, part, system in ((xf, pf, systems[0]), (xg, pg, systems[1]))]
+                ff, fg = fits
                 linear = lowest or ff.total == 0 or fg.total == 0
                 pair = _Pair(ff, fg, sign, band, linear)
                 if not linear:
@@ -407,36 +432,44 @@ class DisplacementInterpolation:
                               **budget.forward("displacement interpolation"), **self.manifold.transport_args(self.p))
         pair.source, pair.target, pair.mass = res.source, res.target, res.mass
 
-    def _setup_channels(self, sig_f, sig_g, bands, cutoff, channel_weights, budget):
-        """Multi-channel values: a fit per channel on shared kernels, one plan on the
-        weighted sum of the channels' weights."""
-        if int(bands) != 1:
-            raise InterpolationError("multi-channel values take bands=1")
-        if (self.values_f < 0).any() or (self.values_g < 0).any():
-            raise InterpolationError("multi-channel values must be non-negative")
+    def _setup_channels(self, sig_f, sig_g, bands, band_scale, cutoff, channel_weights, budget):
+        """Multi-channel values: per band and sign a fit per channel on shared kernels (the
+        part of each channel of that sign; signed values have both parts), and one plan on
+        the weighted sum of the channels' weights; every particle carries its channels'
+        shares."""
         cw = np.full(self.channels, 1.0 / self.channels) if channel_weights is None else \
             checks.array(channel_weights, "channel_weights", InterpolationError).reshape(-1)
         if cw.shape != (self.channels,) or not (cw > 0).all():
             raise InterpolationError(f"channel_weights must be {self.channels} positive numbers, got {channel_weights!r}")
+        signed = bands > 1 or (self.values_f < 0).any() or (self.values_g < 0).any()
+        if band_scale is None:
+            band_scale = default_band_scale(self.manifold, np.concatenate([self.samples_f, self.samples_g]), bands)
+        self.band_scale = band_scale
+        bf = split_bands(self.manifold, self.samples_f, self.values_f, bands, band_scale)
+        bg = split_bands(self.manifold, self.samples_g, self.values_g, bands, band_scale)
         sys_f = KernelSystem(self.manifold, self.samples_f, sig_f, cutoff)
         sys_g = sys_f if sys_f.same_as(self.samples_g, sig_g) else KernelSystem(self.manifold, self.samples_g, sig_g, cutoff)
-        per = []
-        for values, system in ((self.values_f, sys_f), (self.values_g, sys_g)):
-            fits = []
-            for c in range(self.channels):
-                budget.check("displacement interpolation")
-                budget.report("rbf fit", (len(per) * self.channels + c) / (2 * self.channels), f"channel {c}")
-                fits.append(fit_rbf(self.manifold, system.points, values[:, c], system=system, budget=budget))
-            per.append(fits)
-        fits = []
-        for side in per:
-            weights = np.stack([f.weights for f in side], axis=1)
-            fits.append((RBFFit(side[0].centers, side[0].sigma, weights @ cw, max(f.residual for f in side)), weights))
-        (ff, wf), (fg, wg) = fits
-        pair = _Pair(ff, fg, 1.0, 0, ff.total == 0 or fg.total == 0, channels_f=wf, channels_g=wg)
-        if not pair.linear:
-            self._pair_up(pair, budget)
-        self.pairs = [pair]
+        self.pairs = []
+        steps = (2 if signed else 1) * bands * 2
+        done = 0
+        for band in range(bands):
+            lowest = bands > 1 and band == bands - 1
+            for sign in ((1.0, -1.0) if signed else (1.0,)):
+                fits = []
+                for values, system in ((bf[band], sys_f), (bg[band], sys_g)):
+                    budget.check("displacement interpolation")
+                    budget.report("rbf fit", done / steps, f"band {band}, {'+' if sign > 0 else '-'} part")
+                    done += 1
+                    fit = fit_rbf(self.manifold, system.points, np.maximum(sign * values, 0.0), system=system,
+                                  target=self.fit_target, max_iter=self.fit_iterations, budget=budget)
+                    fits.append((RBFFit(fit.centers, fit.sigma, fit.weights @ cw, fit.residual), fit.weights))
+                (ff, wf), (fg, wg) = fits
+                if ff.total == 0 and fg.total == 0:
+                    continue
+                pair = _Pair(ff, fg, sign, band, lowest or ff.total == 0 or fg.total == 0, channels_f=wf, channels_g=wg)
+                if not pair.linear:
+                    self._pair_up(pair, budget)
+                self.pairs.append(pair)
         budget.report("rbf fit", 1.0, "done")
 
     def _points(self, pts, name):
@@ -517,16 +550,18 @@ class DisplacementInterpolation:
             return self._evaluate_cdf(t, q[:, 0])
         part = self.particles(t)
         live = np.flatnonzero(part.mass > 0)
-        if self.channels is not None:  # (N, C): one Gaussian sum per channel
-            return np.stack([self._gaussian_sum(part, live, part.channel_mass[:, c], q, cutoff, chunk)
-                             for c in range(self.channels)], axis=1)
+        if self.channels is not None:  # (N, C): every channel in one sum
+            return self._gaussian_sum(part, live, part.channel_mass * part.sign[:, None], q, cutoff, chunk)
         return self._gaussian_sum(part, live, part.mass * part.sign, q, cutoff, chunk)
 
     def _gaussian_sum(self, part, live, mass, q, cutoff, chunk):
+        """sum over the live particles of mass x their unit-mass kernel at q: ``mass`` (P,) or
+        (P, C) for C channels at once."""
         if self.manifold.name in ("euclidean", "sphere") and q.shape[1] <= 8:
-            weight = mass[live] * self.manifold.kernel_normalization(part.sigma[live], q.shape[1])
+            norm = self.manifold.kernel_normalization(part.sigma[live], q.shape[1])
+            weight = mass[live] * (norm[:, None] if mass.ndim == 2 else norm)
             return _native.gaussian_sum(part.centers[live], part.sigma[live], weight, q, cutoff, self.manifold.name)
-        out = np.zeros(q.shape[0])
+        out = np.zeros((q.shape[0],) + mass.shape[1:])
         for lo in range(0, live.size, chunk):
             idx = live[lo:lo + chunk]
             K = kernel_values(self.manifold, part.centers[idx], part.sigma[idx], q, cutoff)

@@ -5,6 +5,7 @@ gamma(t) between paired points. Points are rows of (n, d) arrays.
 """
 import numpy as np
 from scipy.spatial import cKDTree
+from scipy.special import dawsn
 
 from . import checks
 from .errors import InterpolationError
@@ -73,16 +74,21 @@ class Sphere:
         return {"metric": "sphere", "p": p}
 
     def kernel_normalization(self, sigma, dim):
-        """1 / integral of exp(-theta^2 / 2 sigma^2) over S^2 (exact, by quadrature), so every
-        kernel carries unit mass on the sphere itself."""
+        """1 / integral of exp(-theta^2 / 2 sigma^2) over S^2, so every kernel carries unit mass
+        on the sphere itself. Up to sigma = 0.35 the integral over [0, pi] is the one over
+        [0, inf) to 1e-16, sqrt(2) sigma D(sigma / sqrt(2)) (D: Dawson's integral, exact and
+        fast); wider kernels by 400-node Gauss-Legendre quadrature (1e-14)."""
         if dim != 3:
             return (2.0 * np.pi * np.asarray(sigma, float) ** 2) ** (-(dim - 1) / 2.0)
         sigma = np.atleast_1d(np.asarray(sigma, float))
-        nodes, weights = np.polynomial.legendre.leggauss(400)
-        theta = 0.5 * np.pi * (nodes + 1.0)
-        vals = np.exp(-theta[None, :] ** 2 / (2.0 * sigma[:, None] ** 2)) * np.sin(theta)[None, :]
-        integral = 2.0 * np.pi * 0.5 * np.pi * (vals @ weights)
-        return 1.0 / integral
+        integral = np.sqrt(2.0) * sigma * dawsn(sigma / np.sqrt(2.0))
+        wide = sigma > 0.35
+        if wide.any():
+            nodes, weights = np.polynomial.legendre.leggauss(400)
+            theta = 0.5 * np.pi * (nodes + 1.0)
+            vals = np.exp(-theta[None, :] ** 2 / (2.0 * sigma[wide, None] ** 2)) * np.sin(theta)[None, :]
+            integral[wide] = 0.5 * np.pi * (vals @ weights)
+        return 1.0 / (2.0 * np.pi * integral)
 
     def tree(self, points):
         return cKDTree(points)

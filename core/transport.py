@@ -175,16 +175,16 @@ def _prepare(a, b, x, y, metric, p, periods, cost):
 
 
 def memory_estimate(n, m, dim):
-    """Bytes a solve of n x m points will take at its peak (the native solver's arrays and
-    the Python side's copies, refinements and plan; measured against the peak resident size
-    from 1k to 1M points in bench/memory.py, and kept above it): 48 candidate arcs of 12 B
-    per source, ~128 B per node of the spanning tree and its Euler tour, ~64 B per source of
-    k-d trees, the point copies, the plan and duals in both worlds, and the coarse levels of
-    the multiscale start."""
-    per_source = 48 * 12 + 128 + 64 + 24 * dim
-    per_target = 128 + 24 * dim
+    """Bytes a solve of n x m points takes at its peak: the native solver's arrays (48
+    candidate arcs of 12 B per source and their reverse index, ~256 B per source and ~192 B
+    per target of spanning tree, Euler tour, pricing state and k-d trees, the point
+    copies), the plan and duals in both worlds, and the coarse levels of the multiscale
+    start, with a quarter to spare. Measured peaks of random-masses solves (bench/robustness.py,
+    n = m): 160 MB at 100k, 519 MB at 300k, 1,696 MB at 1M, against 213, 576 and 1,845 MB here."""
+    per_source = 48 * 12 + 192 + 256 + 24 * dim
+    per_target = 192 + 24 * dim
     plan = (n + m) * (4 + 4 + 8 + 8 + 8 + 3 * 8 * 3)
-    return int((n * per_source + m * per_target + plan) * 8 / 7) + (32 << 20)
+    return int((n * per_source + m * per_target + plan) * 5 / 4) + (32 << 20)
 
 
 # Problems with at least this many points with mass on a side first solve a clustered copy of

@@ -37,15 +37,22 @@ def keyed_lights(maps, count):
     return [em.extract_lights(em.validate(blender_pixels(p))[0], count) for p in maps]
 
 
+def lamps_for(maps, count):
+    """The lamps the operator keys for a "Lights" count: at most that many in the scene, with
+    as many lights a map as fit (and the light sets they came from)."""
+    paths, per_map = em.interpolate_within(lambda n: keyed_lights(maps, n), count, len(maps))
+    assert paths.lamps <= count
+    return paths, keyed_lights(maps, per_map)
+
+
 def test_animated_lamps_follow_core_geodesics_and_power_exactly():
     scene = bpy.context.scene
     user = bpy.data.objects.new("User Cube", bpy.data.meshes.new("User Mesh"))
     scene.collection.objects.link(user)
     assert run_animate() == {"FINISHED"}
     lamps = lamps_of(scene_data.ROLE_LAMPS)
-    sets = keyed_lights(MAPS, 32)
-    paths = em.interpolate_lights(*sets)
-    assert len(lamps) == paths.lamps
+    paths, sets = lamps_for(MAPS, 32)
+    assert len(lamps) == paths.lamps and 24 <= len(lamps) <= 32
     assert lamps[0].rotation_mode == "AXIS_ANGLE" and lamps[0].animation_data.action is not None
     totals = [s.total_power() for s in sets]
     for frame in (1, 7, 20, 33, 41):
@@ -79,9 +86,8 @@ def test_three_maps_from_the_panels_own_data():
     st.light_count = 12
     assert bpy.ops.di.animate_envmaps() == {"FINISHED"}
     lamps = lamps_of(scene_data.ROLE_LAMPS)
-    sets = keyed_lights([os.path.join(WORLD, n) for n in names], 12)
-    paths = em.interpolate_sequence(sets)
-    assert len(lamps) == paths.lamps
+    paths, sets = lamps_for([os.path.join(WORLD, n) for n in names], 12)
+    assert len(lamps) == paths.lamps and 8 <= len(lamps) <= 12  # "Lights: 12" is the scene's lamp count
     for frame, k in ((1, 0), (31, 1), (61, 2)):
         bpy.context.scene.frame_set(frame)
         assert sum(o.data.energy for o in lamps) == pytest.approx(sets[k].total_power() @ em.LUMA, rel=1e-5)

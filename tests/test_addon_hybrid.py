@@ -55,7 +55,7 @@ def test_hybrid_splits_energy_exactly_between_lamps_and_residual_world():
         assert np.allclose(em.capped(em.validate(m)[0], tau), r, rtol=1e-12, atol=0)
     assert not [img for img in bpy.data.images if scene_data.owned(img, scene_data.ROLE_RESIDUAL)]
     textures = sorted(n.image.filepath for n in scene.world.node_tree.nodes if n.type == "TEX_ENVIRONMENT")
-    assert [os.path.basename(p) for p in textures] == ["sunrise.exr", "sunrise.exr", "sunset.exr", "sunset.exr"]
+    assert [os.path.basename(p) for p in textures] == ["sunrise.exr", "sunset.exr"]  # camera and lighting share them
     # A re-run reuses the map images instead of piling them up.
     images = len(bpy.data.images)
     assert animate(16, hybrid=True) == {"FINISHED"}

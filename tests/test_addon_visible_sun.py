@@ -151,17 +151,26 @@ def test_moving_sky_writes_frames_next_to_the_blend_and_the_world_plays_them(tmp
     folder = tmp_path / "shot_di_sky"
     assert sorted(p.name for p in folder.glob("*.exr")) == [f"sky_{f:04d}.exr" for f in range(1, 6)]
     assert not (tmp_path / "shot_di_sky.partial").exists()
-    seq = [n for n in bpy.context.scene.world.node_tree.nodes if n.type == "TEX_ENVIRONMENT"]
-    assert len(seq) == 1 and seq[0].image.source == "SEQUENCE"
+    nodes = bpy.context.scene.world.node_tree.nodes
+    seq = [n for n in nodes if n.type == "TEX_ENVIRONMENT" and n.image.source == "SEQUENCE"]
+    assert len(seq) == 1 and seq[0].interpolation == "Linear"
+    assert sorted(n.image.filepath for n in nodes if n.type == "TEX_ENVIRONMENT" and n.image.source != "SEQUENCE") == maps
     assert seq[0].image.filepath.startswith("//shot_di_sky" + os.sep) or seq[0].image.filepath.startswith("//shot_di_sky/")
     assert seq[0].image_user.frame_duration == 5 and seq[0].image_user.use_auto_refresh
-    # The in-between skies carry the linear blend of the residual skies' energy, per channel.
+    # The world is max(0, (1 - t) residual_a + t residual_b + motion(t)): the motion layers
+    # are zero at the keys, never push the sum below zero, and keep each channel's energy the
+    # linear blend of the residual skies'.
     residual = [em.split_concentrated(em.validate(blender_pixels(p))[0])[1] for p in maps]
     energy = [em.map_energy(r) for r in residual]
-    for frame in (2, 3, 4):
+    for frame in (1, 2, 3, 4, 5):
         t = (frame - 1) / 4
-        got = em.map_energy(em.load(folder / f"sky_{frame:04d}.exr"))
-        assert np.allclose(got, (1 - t) * energy[0] + t * energy[1], rtol=1e-5), frame  # float32 files
+        layer = em.load(folder / f"sky_{frame:04d}.exr").astype(np.float64)
+        if frame in (1, 5):
+            assert not layer.any()
+            continue
+        sky = (1 - t) * residual[0] + t * residual[1] + em.sky.resize(layer, 32, 64)
+        assert sky.min() >= -1e-5 * sky.max(), frame
+        assert np.allclose(em.map_energy(sky), (1 - t) * energy[0] + t * energy[1], rtol=1e-5), frame  # float32 files
     # A rerun replaces the folder; the sun discs are still there on top.
     assert bpy.ops.di.animate_envmaps(count=8, visible_sky="MOVING_SKY") == {"FINISHED"}
     assert len(list(folder.glob("*.exr"))) == 5
@@ -169,7 +178,7 @@ def test_moving_sky_writes_frames_next_to_the_blend_and_the_world_plays_them(tmp
     # A cancel half way through the frames keeps the last result whole: its folder, its world.
     from displacement_interpolation.core import envmap as core_envmap
     from displacement_interpolation.core.errors import OperationCancelled
-    real = core_envmap.sky_frames
+    real = core_envmap.motion_frames
 
     def cancelled_after_two(*args, **kwargs):
         for k, item in enumerate(real(*args, **kwargs)):
@@ -177,7 +186,7 @@ def test_moving_sky_writes_frames_next_to_the_blend_and_the_world_plays_them(tmp
                 raise OperationCancelled("cancelled")
             yield item
 
-    monkeypatch.setattr(core_envmap, "sky_frames", cancelled_after_two)
+    monkeypatch.setattr(core_envmap, "motion_frames", cancelled_after_two)
     world, stamps = bpy.context.scene.world.name, {p.name: p.stat().st_mtime_ns for p in folder.glob("*.exr")}
     assert bpy.ops.di.animate_envmaps(count=8, visible_sky="MOVING_SKY") == {"CANCELLED"}
     assert not (tmp_path / "shot_di_sky.partial").exists()

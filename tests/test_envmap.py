@@ -302,8 +302,9 @@ def test_visible_sun_has_one_disc_per_source_and_all_the_concentrated_energy():
 
 
 def test_moving_sky_conserves_energy_per_channel_and_moves_a_bump_on_the_great_circle():
-    """Displacement interpolation of whole skies (section 3 on the sphere): every in-between
-    sky has (1 - t) E_a + t E_b per channel, the keys come back exactly, and a bright cloud
+    """The layered sky: the keys cross-faded at their own resolution plus a motion layer.
+    Every in-between sky has (1 - t) E_a + t E_b per channel on the keys' pixel grid, the
+    keys come back exactly, nothing is negative (the clamp never acts), and a bright cloud
     travels along the great circle between its two places instead of fading."""
     h = 32
     dirs = em.pixel_directions(h, 2 * h)
@@ -314,17 +315,23 @@ def test_moving_sky_conserves_energy_per_channel_and_moves_a_bump_on_the_great_c
 
     p0, p1 = from_az_el(0, 20), from_az_el(80, 30)
     a, b = sky(p0, [1.0, 0.8, 0.6]), sky(p1, [0.6, 0.8, 1.0])
-    interp = em.SkyInterpolation(a, b, rows=32)
     energy = [em.map_energy(a), em.map_energy(b)]
-    assert np.array_equal(interp.at(0.0, h, 2 * h), a.astype(np.float32))
-    for t in (0.25, 0.5, 0.75):
-        img = interp.at(t, 2 * h, 4 * h)  # and resized on the way out
-        assert np.allclose(em.map_energy(img), (1 - t) * energy[0] + t * energy[1], rtol=1e-6)
-        big = em.pixel_directions(2 * h, 4 * h)
-        peak = big[np.unravel_index(np.argmax(img @ em.LUMA), img.shape[:2])]
-        want = Sphere().geodesic(p0[None], p1[None], t)[0]
-        assert np.degrees(np.arccos(np.clip(peak @ want, -1, 1))) < 3.0  # a 2.8-degree output pixel
+    for bands in (2, 1):  # the default blends the smooth sky; one band moves all of it
+        motion = em.SkyMotion(a, b, rows=32, bands=bands)
+        assert np.array_equal(motion.at(0.0, h, 2 * h), a.astype(np.float32))
+        assert not motion.layer(0.0).any() and not motion.layer(1.0).any()
+        for t in (0.25, 0.5, 0.75):
+            layer = motion.layer(t)
+            assert layer.shape == (h, 2 * h, 3)  # no larger than the keys
+            crossfade = (1 - t) * a + t * b
+            assert (crossfade + em.sky.resize(layer.astype(np.float64), h, 2 * h)).min() >= -1e-6 * crossfade.max()
+            img = motion.at(t, h, 2 * h)
+            assert np.allclose(em.map_energy(img), (1 - t) * energy[0] + t * energy[1], rtol=1e-6)
+            if bands == 1:  # the cloud is the whole sky here: it travels on the great circle
+                peak = dirs[np.unravel_index(np.argmax(img @ em.LUMA), img.shape[:2])]
+                want = Sphere().geodesic(p0[None], p1[None], t)[0]
+                assert np.degrees(np.arccos(np.clip(peak @ want, -1, 1))) < 6.0  # a 5.6-degree pixel
     # Half way there is one cloud, not two half-bright ones at the ends.
-    mid = interp.at(0.5, h, 2 * h) @ em.LUMA
+    mid = motion.at(0.5, h, 2 * h) @ em.LUMA
     ends = [mid[np.unravel_index(np.argmax(d @ dirs.reshape(-1, 3).T), mid.shape)] for d in (p0[None], p1[None])]
     assert max(ends) < 0.5 * mid.max()

@@ -3,7 +3,6 @@ has only bpy (and what bpy itself needs): no scipy, no OpenEXR, no POT, not this
 Everything core imports must then come from the zip. Inside: every operator runs, core reads
 EXR and .hdr maps, the README's script lines run as written, a frame renders, and nothing is
 printed as an exception at interpreter exit."""
-import importlib.metadata as md
 import json
 import os
 import re
@@ -19,6 +18,9 @@ pytest.importorskip("bpy")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 from conftest import PLATFORMS  # noqa: E402
+
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+from only_bpy import clean_environment, only_bpy_environment  # noqa: E402
 
 
 def readme_block(name):
@@ -55,38 +57,6 @@ def test_each_zip_lists_exactly_its_platform_and_wheels(zips, platform):
         assert sorted(w.split("-")[2] for w in mine) == ["cp311", "cp313"], mine
         assert all(marker in w for w in mine), mine
     assert len(wheels) == 5
-
-
-def only_bpy_environment(tmp_path):
-    """A venv whose site-packages holds bpy and its own requirements, linked from this venv."""
-    seen = {}
-
-    def closure(name):
-        try:
-            dist = md.distribution(name)
-        except md.PackageNotFoundError:
-            return
-        key = dist.metadata["Name"].lower()
-        if key in seen:
-            return
-        seen[key] = dist
-        for req in dist.requires or []:
-            if "extra ==" not in req:
-                closure(re.split(r"[<>=!~;\[ ]", req)[0])
-
-    closure("bpy")
-    venv = tmp_path / "only-bpy"
-    subprocess.run([getattr(sys, "_base_executable", sys.executable), "-m", "venv", "--without-pip", str(venv)],
-                   check=True)
-    site = subprocess.run([str(venv / "bin" / "python"), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                          check=True, capture_output=True, text=True).stdout.strip()
-    for dist in seen.values():
-        base = dist.locate_file("")
-        for top in {str(f).split("/")[0] for f in dist.files} - {"..", "__pycache__"}:
-            src = os.path.join(base, top)
-            if os.path.exists(src) and not os.path.exists(os.path.join(site, top)):
-                os.symlink(src, os.path.join(site, top))
-    return venv / "bin" / "python", sorted(seen)
 
 
 INSIDE = textwrap.dedent(r"""
@@ -170,8 +140,7 @@ def test_installed_zip_works_in_an_environment_with_only_bpy(zips, tmp_path):
     user = tmp_path / "user"
     script = tmp_path / "inside.py"
     script.write_text(INSIDE % {"readme_envmaps": readme_block("envmaps"), "readme_stipples": readme_block("stipples")})
-    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
-    env["BLENDER_USER_RESOURCES"] = str(user)
+    env = clean_environment(user)
     proc = subprocess.run([str(python), str(script), zips["linux-x64"], str(tmp_path)], env=env,
                           capture_output=True, text=True, timeout=900, cwd=str(tmp_path))
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]

@@ -245,6 +245,29 @@ def test_native_gaussian_sum_equals_the_direct_sum(dim, offset, rng):
     assert on_edge or offset  # the lattice really puts points on the boundary (exact at offset 0)
 
 
+@pytest.mark.parametrize("widths", ["sky", "mixed", "wide"])
+def test_native_gaussian_sum_on_the_sphere_equals_the_direct_sum(widths, rng):
+    """On the sphere the native sum takes the angle from the squared chord by a power series
+    (its loops vectorise) up to 100-degree reach, and atan2 beyond: either way it must equal
+    the O(N K) sum over exact great-circle angles, for three channels at once, to 1e-12."""
+    from displacement_interpolation.core import _native
+    from displacement_interpolation.core.envmap import fibonacci_sphere
+    q = fibonacci_sphere(3000)
+    centers = rng.normal(size=(120, 3))
+    centers /= np.linalg.norm(centers, axis=1, keepdims=True)
+    sigma = {"sky": np.full(120, 0.04), "mixed": np.exp(rng.uniform(np.log(0.01), np.log(0.5), 120)),
+             "wide": np.full(120, 0.9)}[widths]
+    weight = rng.normal(size=(120, 3))
+    cutoff = 3.0
+    angle = 2 * np.arctan2(np.linalg.norm(q[:, None] - centers[None], axis=-1), np.linalg.norm(q[:, None] + centers[None], axis=-1))
+    direct = np.where(angle <= cutoff * sigma, np.exp(-0.5 * (angle / sigma) ** 2), 0.0) @ weight
+    out = _native.gaussian_sum(centers, sigma, weight, q, cutoff, "sphere")
+    assert out.shape == (3000, 3)
+    assert np.abs(out - direct).max() <= 1e-12 * np.abs(weight).sum(0).max()
+    one = _native.gaussian_sum(centers, sigma, weight[:, 1], q, cutoff, "sphere")
+    assert np.array_equal(one, out[:, 1])
+
+
 def test_colour_channels_share_one_plan_and_keep_their_colours(rng):
     """Multi-channel values: one plan (on the weighted channels) moves every channel, so a
     red bump and a blue bump keep their colours on the way, each channel's integral is
@@ -269,7 +292,31 @@ def test_colour_channels_share_one_plan_and_keep_their_colours(rng):
     fitted = [kernel_values(di.manifold, di.pairs[0].fit_f.centers, di.pairs[0].fit_f.sigma, q, di.cutoff)
               @ di.pairs[0].channels_f[:, c] for c in range(3)]
     assert np.abs(di.evaluate(0.0, q) - np.stack(fitted, 1)).max() <= 1e-12 * np.abs(fitted).max()
-    with pytest.raises(InterpolationError, match="bands=1"):
-        DisplacementInterpolation(x, f, x, g, bands=2)
-    with pytest.raises(InterpolationError, match="non-negative"):
-        DisplacementInterpolation(x, -f, x, g)
+    signed = DisplacementInterpolation(x, f - 0.5 * g, x, g - 0.5 * f, neighbor=6)  # both parts of each channel
+    assert {p.sign for p in signed.pairs} == {1.0, -1.0}
+    both, want = signed.evaluate(0.0, x), f - 0.5 * g
+    assert np.linalg.norm(both - want) <= 0.1 * np.linalg.norm(want) and both.min() < 0.5 * want.min()
+
+
+def test_colour_bands_move_a_feature_over_a_constant(rng):
+    """The paper's section 3.4 in colour: a red bump over a constant grey moves with two
+    bands (the constant is the blended band) and is half-bright at both ends with one;
+    every channel's integral stays linear in t."""
+    x = rng.random((1600, 2))
+    grey, red = np.array([0.5, 0.5, 0.5]), np.array([1.0, 0.1, 0.05])
+    bump = lambda c: np.exp(-0.5 * (((x - c) ** 2).sum(1)) / 0.05 ** 2)[:, None]  # noqa: E731
+    f, g = grey + bump([0.3, 0.5]) * red, grey + bump([0.7, 0.5]) * red
+    q = np.stack(np.meshgrid(np.linspace(0.05, 0.95, 91), np.linspace(0.05, 0.95, 91)), -1).reshape(-1, 2)
+    mid = np.argmin(((q - [0.5, 0.5]) ** 2).sum(1))
+    ends = np.argmin(((q - [0.3, 0.5]) ** 2).sum(1))
+    results = {}
+    for bands in (1, 2):
+        di = DisplacementInterpolation(x, f, x, g, neighbor=6, bands=bands, channel_weights=[0.2126, 0.7152, 0.0722])
+        h = di.evaluate(0.5, q)
+        results[bands] = (h[mid, 0] - h[mid, 1], h[ends, 0] - h[ends, 1])  # red above grey: the bump
+        wide = np.stack(np.meshgrid(np.linspace(-0.3, 1.3, 161), np.linspace(-0.3, 1.3, 161)), -1).reshape(-1, 2)
+        whole = [di.evaluate(t, wide, cutoff=8.0).sum(0) for t in (0.0, 0.5, 1.0)]
+        assert np.allclose(whole[1], 0.5 * (whole[0] + whole[2]), rtol=1e-6)
+    at_mid, at_end = results[2]
+    assert at_mid > 0.6 and at_end < 0.15  # two bands: the bump is half way, and has left its start
+    assert results[1][0] < 0.5 * at_mid  # one band: the bump does not arrive half way

@@ -111,27 +111,29 @@ def gauss_calls(draw):
     sigma, _ = draw(spoiled(rng, k, 1e-3, 0.5))
     if sigma is not None and draw(st.integers(0, 5)) == 0:
         sigma[...] = draw(st.sampled_from([0.0, 1e-300, 1e300]))
-    weight, _ = draw(spoiled(rng, k, -1, 1, "coord"))
+    channels = draw(st.sampled_from([1, 1, 3, 0, 17]))
+    weight, _ = draw(spoiled(rng, k * max(min(channels, 16), 1), -1, 1, "coord"))
     query, _ = draw(spoiled(rng, q * d, -1, 1, "coord"))
     if query is not None and q and draw(st.integers(0, 9)) == 0:
         query[0] = draw(st.sampled_from([1e308, -1e308]))
     return dict(kernels=kernels, points=points, dim=dim, query_dim=query_dim, metric=draw(st.sampled_from([1, 2, 0, 9])),
                 centers=centers, sigma=sigma, weight=weight, query=query,
-                cutoff=draw(st.sampled_from([3.0, 0.0, -1.0, np.nan, 1e9])), threads=draw(st.sampled_from([0, 1, -2])),
-                null_out=draw(st.integers(0, 9)) == 0)
+                cutoff=draw(st.sampled_from([3.0, 0.0, -1.0, np.nan, 1e9, 100.0])),
+                threads=draw(st.sampled_from([0, 1, -2])), channels=channels, null_out=draw(st.integers(0, 9)) == 0)
 
 
 @settings(max_examples=FUZZ_EXAMPLES)
 @given(gauss_calls())
 def test_di_gaussian_sum_refuses_what_it_cannot_use(call):
     q = max(call["points"], 0)
-    out = np.empty(q)
+    out = np.empty(q * max(min(call["channels"], 16), 1))  # channels beyond 16 (or 0) must be refused unwritten
     err = ctypes.create_string_buffer(256)
     # The arrays hold min(dim, 8) coordinates a point: a dimension of 9, or a query dimension
     # other than dim, must be refused before they are read.
     req = _native._GaussRequest(call["dim"], call["metric"], call["kernels"], call["points"],
                                 ptr(call["centers"], DOUBLE), ptr(call["sigma"], DOUBLE), ptr(call["weight"], DOUBLE),
-                                ptr(call["query"], DOUBLE), call["query_dim"], call["cutoff"], call["threads"])
+                                ptr(call["query"], DOUBLE), call["query_dim"], call["cutoff"], call["threads"],
+                                call["channels"])
     code = LIB.di_gaussian_sum(ctypes.byref(req), None if call["null_out"] else ptr(out, DOUBLE), err, 256)
     assert code in (0, -1, -2, -3)
     if code == 0:

@@ -106,6 +106,26 @@ def test_few_sources_against_many_targets_start_from_coarse_targets(rng):
     assert res.cost == pytest.approx(cold.cost, rel=1e-12)
 
 
+@pytest.mark.parametrize("metric", ["sphere", "sqeuclidean", "torus"])
+def test_points_without_mass_get_duals_that_certify(metric, rng):
+    """Two thirds of the points carry no mass (as RBF weights do): their duals come from a
+    k-d search over the other side with the duals as heights, not a scan of every pair; the
+    certificate over all pairs must hold."""
+    n = 6000
+    x, y = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    kw = {"metric": metric}
+    if metric == "sphere":
+        x /= np.linalg.norm(x, axis=1, keepdims=True)
+        y /= np.linalg.norm(y, axis=1, keepdims=True)
+    elif metric == "torus":
+        kw["periods"] = [2.0, 2.0, 2.0]
+    a, b = rng.random(n) * (rng.random(n) < 0.33), rng.random(n) * (rng.random(n) < 0.33)
+    a, b = a / a.sum(), b / b.sum()
+    res = tr.solve(a, b, x, y, **kw)
+    cert = tr.verify(res, a, b, x, y, **kw)
+    assert cert.ok and cert.dual_violation <= 1e-12, cert
+
+
 # --- scale and translation -------------------------------------------------------------
 
 
@@ -245,7 +265,7 @@ def test_gaussian_sum_c_api_refuses_a_query_dimension_it_was_not_given():
     sigma, weight, out = np.full(40, 0.3), np.ones(40), np.zeros(100)
     err = ctypes.create_string_buffer(256)
     p = lambda arr: arr.ctypes.data_as(ctypes.POINTER(ctypes.c_double))  # noqa: E731
-    req = _native._GaussRequest(8, 1, 40, 100, p(centers), p(sigma), p(weight), p(q), 1, 4.0, 1)
+    req = _native._GaussRequest(8, 1, 40, 100, p(centers), p(sigma), p(weight), p(q), 1, 4.0, 1, 1)
     assert lib.di_gaussian_sum(ctypes.byref(req), p(out), err, 256) == -1
     assert b"dimension differs" in err.value
     assert lib.di_gaussian_sum(None, p(out), err, 256) == -1  # no request at all
@@ -385,12 +405,12 @@ def test_stipple_refuses_bad_parameters_by_name(kwargs, match):
         stipple.stipple(img, **args)
 
 
-def test_sky_frames_refuse_keys_that_share_a_frame():
+def test_motion_frames_refuse_keys_that_share_a_frame():
     sky = np.ones((8, 16, 3))
     with pytest.raises(errors.EnvmapError, match="key frames must increase strictly: map 1 at 5, map 2 at 5"):
-        list(em.sky_frames([sky, sky], [5, 5], 8, 16))
+        list(em.motion_frames([sky, sky], [5, 5]))
     with pytest.raises(errors.EnvmapError, match="give at least two maps"):
-        list(em.sky_frames([sky], [1], 8, 16))
+        list(em.motion_frames([sky], [1]))
 
 
 def test_save_exr_names_a_folder_that_does_not_exist(tmp_path):

@@ -111,6 +111,53 @@ def interpolate_sequence(light_sets, *, p=2, progress=None, cancel=None, max_sec
                         for f in ("directions", "rgb_power", "angle", "channel")))
 
 
+def interpolate_within(light_sets_for, lamps, keys, *, per_channel=False, p=2, progress=None, cancel=None,
+                       max_seconds=None):
+    """At most ``lamps`` lamps through ``keys`` maps: the most lights a map whose chained
+    paths (one lamp each) number at most ``lamps``. A plan between maps of n lights has up to
+    2n - 1 entries, and a chain of K maps up to K n - (K - 1) paths, so n = floor((lamps + K - 1)
+    / K) always fits; larger n are tried by bisection (lamps do not grow with n strictly, so
+    the answer is checked, not assumed).
+
+    Parameters
+    ----------
+    light_sets_for : callable
+        ``light_sets_for(n)``: one Lights per map, n lights each (per channel in
+        ``per_channel`` mode, where the three channels share the budget).
+    lamps, keys : int
+        The budget, and the number of maps.
+
+    Returns
+    -------
+    (LightPaths, n)
+        The paths, at most ``lamps`` of them, and the lights a map they came from.
+    """
+    budget = Budget(progress, cancel, max_seconds, error=EnvmapError)
+    lamps = checks.integer(lamps, "lamps", EnvmapError, low=1)
+    keys = checks.integer(keys, "keys", EnvmapError, low=2)
+    share = lamps // 3 if per_channel else lamps
+    if share < 1:
+        raise EnvmapError(f"{lamps} lamps cannot hold three colour channels (give at least 3)")
+    tried = {}
+
+    def paths(n):
+        if n not in tried:
+            tried[n] = interpolate_sequence(light_sets_for(n), p=p, **budget.forward("light interpolation"))
+        return tried[n]
+
+    lo = max(1, (share + keys - 1) // keys)
+    if paths(lo).lamps > lamps:  # cannot happen for full light sets; a map with fewer regions may
+        raise EnvmapError(f"{paths(lo).lamps} lamps from {lo} lights a map exceed the {lamps} asked for")
+    hi = share
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if paths(mid).lamps <= lamps:
+            lo = mid
+        else:
+            hi = mid - 1
+    return paths(lo), lo
+
+
 def _subset(lights, channel):
     keep = lights.channel == channel
     return Lights(lights.directions[keep], lights.rgb_power[keep], lights.angle[keep], lights.channel[keep])

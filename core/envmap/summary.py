@@ -100,6 +100,7 @@ class MapSummary:
     concentrated: Concentrated = None
     concentrated_grid: CellGrid = None
     warnings: list = field(default_factory=list)
+    residual_minimum: np.ndarray = None   # (R, C, 3) the least radiance of the residual sky in each cell
 
     @property
     def height(self):
@@ -198,6 +199,7 @@ def summarize(image, name="environment map", *, solid_angle=defaults.CONCENTRATE
     columns = _ColumnSums(w, col_edges)
     energy = np.zeros((rows, 2 * rows, 3))
     moment = np.zeros((rows, 2 * rows, 3, 3))
+    minimum = np.full((rows, 2 * rows, 3), np.inf)  # per cell and channel: what the moving sky may take away
     # Each pixel's luminance bin (2 bytes a pixel), and the solid angle in every bin: they
     # find the concentrated threshold without a second pass over the pixels.
     bins = np.empty((h, w), np.uint16) if concentrated else None
@@ -219,6 +221,7 @@ def summarize(image, name="environment map", *, solid_angle=defaults.CONCENTRATE
         moment[c_idx, :, :, 0] += np.add.reduceat(along_cos * wr[:, 1, None, None], local, axis=0)
         moment[c_idx, :, :, 1] += np.add.reduceat(along_sin * wr[:, 1, None, None], local, axis=0)
         moment[c_idx, :, :, 2] += np.add.reduceat(plain * wr[:, 2, None, None], local, axis=0)
+        minimum[c_idx] = np.minimum(minimum[c_idx], np.minimum.reduceat(columns.minimum(px), local, axis=0))
         if concentrated:
             b = _bins(px.reshape(-1, 3) @ LUMA)
             bins[r0:r1] = b.reshape(r1 - r0, w)
@@ -229,11 +232,17 @@ def summarize(image, name="environment map", *, solid_angle=defaults.CONCENTRATE
     warnings = [f"{name}: {cleaned} NaN/infinite/negative pixels set to 0"] if cleaned else []
     if not (energy > 0).any():
         raise EnvmapError(f"{name}: the map is black (no energy to split into lights)")
-    summary = MapSummary(name, grid, cleaned, solid_angle if concentrated else None, warnings=warnings)
+    summary = MapSummary(name, grid, cleaned, solid_angle if concentrated else None, warnings=warnings,
+                         residual_minimum=minimum)
     if concentrated:
         conc = _concentrated(img, bins, hist, omega, solid_angle)
         summary.concentrated = conc
         summary.concentrated_grid = _sparse_grid(grid, conc, omega)
+        if conc.rows.size:  # the residual keeps tau's worth of those pixels: lower their cells' minima
+            img_rows = np.searchsorted(row_edges, conc.rows, side="right") - 1
+            img_cols = np.searchsorted(col_edges, conc.cols, side="right") - 1
+            raw, _ = _clean(img[conc.rows, conc.cols])
+            np.minimum.at(minimum, (img_rows, img_cols), raw - conc.rgb)
     return summary
 
 
@@ -257,6 +266,12 @@ class _ColumnSums:
             self.kernel = np.einsum("wj,cd->jcwd", weights, np.eye(3)).reshape(3 * f, 9)
             first = col_edges[:-1]
             self.cos_k, self.sin_k = self.cos_a[first][:, None], self.sin_a[first][:, None]
+
+    def minimum(self, px):
+        """Per cell column, the least value of each channel in each row of a strip."""
+        if self.f is None:
+            return np.minimum.reduceat(px, self.col_edges[:-1], axis=1)
+        return px.reshape(px.shape[0], self.width // self.f, self.f, 3).min(axis=2)
 
     def __call__(self, px):
         s = px.shape[0]

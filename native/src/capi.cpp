@@ -14,7 +14,7 @@
 
 #include "capi.h"
 
-int32_t di_abi_version() { return 7; }
+int32_t di_abi_version() { return 8; }
 
 void* di_control_new() { return new (std::nothrow) di::Control(); }
 void di_control_free(void* c) { delete static_cast<di::Control*>(c); }
@@ -217,9 +217,10 @@ int32_t di_gaussian_sum(const di_gauss_request* rq, double* out, char* error, in
     require(rq->metric != DI_SPHERE || rq->dim == 3, "gaussian sum: sphere points must be 3-D unit vectors");
     require(std::isfinite(rq->cutoff) && rq->cutoff > 0 && rq->cutoff <= 1e3, "gaussian sum: cutoff must be in (0, 1000]");
     require(rq->threads >= 0 && rq->threads <= 1024, "gaussian sum: threads must be from 0 to 1024");
+    require(rq->channels >= 1 && rq->channels <= 16, "gaussian sum: channels must be from 1 to 16");
     require(out != nullptr || rq->points == 0, "gaussian sum: the output array is missing (null pointer)");
     require_values(rq->centers, rq->kernels * rq->dim, "gaussian sum: kernel centres");
-    require_values(rq->weight, rq->kernels, "gaussian sum: kernel weights");
+    require_values(rq->weight, rq->kernels * rq->channels, "gaussian sum: kernel weights");
     require_values(rq->query, rq->points * rq->dim, "gaussian sum: query points");
     require_values(rq->sigma, rq->kernels, "gaussian sum: kernel widths", true);
     for (int64_t i = 0; i < rq->kernels; ++i)  // 1 / (2 sigma^2) and cutoff * sigma stay finite
@@ -231,7 +232,7 @@ int32_t di_gaussian_sum(const di_gauss_request* rq, double* out, char* error, in
       require(rq->points == 0 || std::isfinite(hi - lo), "gaussian sum: the query points' extent overflows");
     }
     di::GaussRequest g{rq->dim, rq->metric == DI_SPHERE, rq->kernels, rq->points, rq->centers, rq->sigma,
-                       rq->weight, rq->query, rq->cutoff, rq->threads};
+                       rq->weight, rq->query, rq->cutoff, rq->threads, rq->channels};
     di::gaussian_sum(g, out);
   });
 }

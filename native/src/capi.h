@@ -80,22 +80,23 @@ struct di_result {
 };
 
 /* Sums of truncated Gaussians at many query points (displacement interpolation's evaluation):
- * out[q] = sum_i weight[i] exp(-d(centers_i, query_q)^2 / (2 sigma_i^2)) over d <= cutoff
+ * out[q][c] = sum_i weight[i][c] exp(-d(centers_i, query_q)^2 / (2 sigma_i^2)) over d <= cutoff
  * sigma_i, d Euclidean in R^dim (metric DI_EUCLIDEAN) or great-circle between unit vectors
- * (DI_SPHERE). O((points + kernels) x support). */
+ * (DI_SPHERE), for `channels` weights per kernel at once. O((points + kernels) x support). */
 struct di_gauss_request {
   int32_t dim, metric;
   int64_t kernels, points;
   const double* centers;    /* kernels * dim */
   const double* sigma;      /* kernels, > 0 */
-  const double* weight;     /* kernels (any normalisation folded in) */
+  const double* weight;     /* kernels * channels, row-major (any normalisation folded in) */
   const double* query;      /* points * query_dim */
   int32_t query_dim;        /* must equal dim (the call refuses otherwise) */
   double cutoff;            /* > 0 */
   int32_t threads;          /* 0: all hardware threads */
+  int32_t channels;         /* weights per kernel, 1 to 16; out holds points * channels */
 };
 
-/* 7 for this layout of di_request/di_result/di_gauss_request, di_kd_cells and di_north_west;
+/* 8 for this layout of di_request/di_result/di_gauss_request, di_kd_cells and di_north_west;
  * callers check it first. */
 DI_API int32_t di_abi_version(void);
 

@@ -27,10 +27,32 @@ struct GaussRequest {
   int64_t kernels, points;
   const double* centers;  // kernels x dim
   const double* sigma;    // kernels
-  const double* weight;   // kernels (normalisation folded in)
+  const double* weight;   // kernels x channels (normalisation folded in)
   const double* query;    // points x dim
   double cutoff;
   int threads;
+  int channels = 1;       // weights per kernel: out is points x channels
+};
+
+// theta^2 = (2 asin(sqrt(d) / 2))^2 for the squared chord d between unit vectors, as its power
+// series sum_n c_n d^n, c_n = 2 / (n^2 C(2n, n)) (from the series of asin^2): a polynomial
+// the run loops vectorise, where atan2 and asin do not. Terms shrink like (d / 4)^n.
+struct ChordToAngle {
+  static constexpr int kTerms = 80;
+  double c[kTerms + 1];
+  ChordToAngle() {
+    double binom = 1.0;  // C(2n, n)
+    c[0] = 0.0;
+    for (int n = 1; n <= kTerms; ++n) {
+      binom *= (2.0 * n) * (2.0 * n - 1.0) / (static_cast<double>(n) * n);
+      c[n] = 2.0 / (static_cast<double>(n) * n * binom);
+    }
+  }
+  // Terms enough for ~1e-17 relative accuracy up to squared chord d_max (< 4).
+  static int terms_for(double d_max) {
+    const double r = std::max(d_max / 4.0, 1e-300);
+    return std::min(kTerms, std::max(2, static_cast<int>(std::ceil(-39.1 / std::log(r))) + 1));
+  }
 };
 
 inline uint64_t bits_of(double x) { uint64_t b; std::memcpy(&b, &x, sizeof b); return b; }
@@ -163,10 +185,12 @@ class QueryGrid {
   std::vector<std::vector<double>> coord_;  // per axis, in cell order
 };
 
-// acc[k] += w exp(inv |c - p_k|^2) for the points k in [begin, end) with |c - p_k|^2 <= limit2.
-template <int Dim>
-void accumulate_run(const double* const* coord, int64_t begin, int64_t end, const double* c, double w, double inv,
-                    double limit2, double* __restrict acc) {
+// e[k - begin] = exp(inv |c - p_k|^2) for the points k in [begin, end) with |c - p_k|^2 <= limit2,
+// else 0; on the sphere (|c - p_k|^2 the squared chord d) exp(inv theta(d)^2) with the series
+// of ChordToAngle to `terms` terms and limit2 the chord^2 of the angular limit.
+template <int Dim, bool Sphere>
+void kernel_run(const double* const* coord, int64_t begin, int64_t end, const double* c, double inv, double limit2,
+                const double* series, int terms, double* __restrict e) {
   double centre[Dim];
   for (int d = 0; d < Dim; ++d) centre[d] = c[d];
   for (int64_t k = begin; k < end; ++k) {
@@ -175,21 +199,38 @@ void accumulate_run(const double* const* coord, int64_t begin, int64_t end, cons
       const double m = centre[d] - coord[d][k];
       dd += m * m;
     }
-    acc[k] += select_nonnegative(limit2 - dd, w * exp_nonpositive(dd * inv), 0.0);  // dd <= limit2
+    double x = dd;
+    if (Sphere) {
+      double poly = series[terms];
+      for (int n = terms - 1; n >= 1; --n) poly = poly * dd + series[n];
+      x = poly * dd;  // theta^2
+    }
+    e[k - begin] = select_nonnegative(limit2 - dd, exp_nonpositive(x * inv), 0.0);  // dd <= limit2
   }
 }
 
 template <int Dim, bool Sphere>
 void add_kernels(const GaussRequest& rq, const QueryGrid& grid, const std::vector<double>& radius, int first,
                  int stride, double* acc) {
+  static const ChordToAngle chord;
   const double* coord[Dim];
   for (int d = 0; d < Dim; ++d) coord[d] = grid.coord(d);
+  const int C = rq.channels;
+  std::vector<double> e;
   for (int64_t i = first; i < rq.kernels; i += stride) {
     const double* c = rq.centers + i * Dim;
-    const double s = rq.sigma[i], w = rq.weight[i], limit = rq.cutoff * s, inv = -0.5 / (s * s);
-    if (w == 0.0) continue;
+    const double* w = rq.weight + i * C;
+    bool any = false;
+    for (int ch = 0; ch < C; ++ch) any = any || w[ch] != 0.0;
+    if (!any) continue;
+    const double s = rq.sigma[i], limit = rq.cutoff * s, inv = -0.5 / (s * s);
+    // Beyond 100 degrees the series needs too many terms: the exact angle, point by point.
+    const bool exact = Sphere && limit > 1.745;
+    const double chord_limit = Sphere ? 2.0 * std::sin(0.5 * std::min(limit, M_PI)) : limit;
+    const int terms = Sphere && !exact ? ChordToAngle::terms_for(chord_limit * chord_limit) : 0;
     grid.ball(c, radius[i], [&](int64_t begin, int64_t end) {
-      if (Sphere) {
+      e.resize(static_cast<size_t>(end - begin));
+      if (exact) {
         for (int64_t k = begin; k < end; ++k) {
           double diff = 0.0, sum = 0.0;
           for (int d = 0; d < Dim; ++d) {
@@ -197,10 +238,15 @@ void add_kernels(const GaussRequest& rq, const QueryGrid& grid, const std::vecto
             diff += m * m, sum += a * a;
           }
           const double angle = 2.0 * std::atan2(std::sqrt(diff), std::sqrt(sum));
-          if (angle <= limit) acc[k] += w * exp_nonpositive(angle * angle * inv);
+          e[k - begin] = angle <= limit ? exp_nonpositive(angle * angle * inv) : 0.0;
         }
       } else {
-        accumulate_run<Dim>(coord, begin, end, c, w, inv, limit * limit, acc);
+        kernel_run<Dim, Sphere>(coord, begin, end, c, inv, chord_limit * chord_limit, chord.c, terms, e.data());
+      }
+      for (int ch = 0; ch < C; ++ch) {
+        const double wc = w[ch];
+        double* __restrict a = acc + static_cast<size_t>(ch) * rq.points;
+        for (int64_t k = begin; k < end; ++k) a[k] += wc * e[k - begin];
       }
     });
   }
@@ -222,21 +268,24 @@ void gaussian_sum_in(const GaussRequest& rq, double* out) {
   const int64_t max_cells = std::max<int64_t>(1024, 4 * rq.points);
   const QueryGrid grid(rq.query, rq.points, Dim, std::max(fraction * sorted[sorted.size() / 2], 1e-300), max_cells);
   const int threads = std::max(1, rq.threads > 0 ? rq.threads : static_cast<int>(std::thread::hardware_concurrency()));
-  std::vector<std::vector<double>> acc(threads, std::vector<double>(rq.points, 0.0));
+  const size_t cells = static_cast<size_t>(rq.points) * rq.channels;  // channel-major per thread
+  std::vector<std::vector<double>> acc(threads, std::vector<double>(cells, 0.0));
   std::vector<std::thread> pool;
   for (int t = 1; t < threads; ++t)
     pool.emplace_back([&, t] { add_kernels<Dim, Sphere>(rq, grid, radius, t, threads, acc[t].data()); });
   add_kernels<Dim, Sphere>(rq, grid, radius, 0, threads, acc[0].data());
   for (auto& th : pool) th.join();
   for (int t = 1; t < threads; ++t)
-    for (int64_t k = 0; k < rq.points; ++k) acc[0][k] += acc[t][k];
-  for (int64_t k = 0; k < rq.points; ++k) out[grid.original(k)] = acc[0][k];
+    for (size_t k = 0; k < cells; ++k) acc[0][k] += acc[t][k];
+  for (int ch = 0; ch < rq.channels; ++ch)
+    for (int64_t k = 0; k < rq.points; ++k)
+      out[grid.original(k) * rq.channels + ch] = acc[0][static_cast<size_t>(ch) * rq.points + k];
 }
 
 inline void gaussian_sum(const GaussRequest& rq, double* out) {
   if (rq.dim < 1 || rq.dim > 8) throw std::invalid_argument("dimension must be 1 to 8");
   if (rq.sphere && rq.dim != 3) throw std::invalid_argument("sphere points must be 3-D unit vectors");
-  std::fill(out, out + rq.points, 0.0);
+  std::fill(out, out + rq.points * rq.channels, 0.0);
   if (rq.kernels == 0 || rq.points == 0) return;
   switch (rq.sphere ? 0 : rq.dim) {
     case 0: return gaussian_sum_in<3, true>(rq, out);

@@ -1278,6 +1278,38 @@ inline void reorder(std::vector<int32_t>& keep, std::vector<int64_t>& mass, cons
   mass.swap(m2);
 }
 
+// min over the points of a k-d tree of cost(query, point) + height: branch and bound on the
+// cost's box bound plus each node's least height (tree.set_heights first). `eval(pos)` is
+// the cost from the query to the point at tree position pos, `xq` the query's embedded
+// coordinates. The same minimum as a scan of every point, visiting a few leaves.
+template <class Cost, class Eval>
+double least_over_tree(const KdTree& tree, const Cost& cost, const double* xq, const double* height, Eval eval,
+                       std::vector<std::pair<int32_t, double>>& stack) {
+  double best = std::numeric_limits<double>::infinity();
+  stack.clear();
+  stack.emplace_back(0, -std::numeric_limits<double>::infinity());
+  while (!stack.empty()) {
+    const auto [node, bound] = stack.back();
+    stack.pop_back();
+    if (bound >= best) continue;
+    const int32_t ch = tree.child(node);
+    if (ch < 0) {
+      for (int32_t k = tree.begin(node), e = tree.end(node); k < e; ++k) best = std::min(best, eval(k) + height[k]);
+      continue;
+    }
+    const double b0 = cost.box_bound(xq, tree.lo(ch), tree.hi(ch)) + tree.least(ch);
+    const double b1 = cost.box_bound(xq, tree.lo(ch + 1), tree.hi(ch + 1)) + tree.least(ch + 1);
+    if (b0 <= b1) {  // the nearer child last, so it is searched first
+      if (b1 < best) stack.emplace_back(ch + 1, b1);
+      if (b0 < best) stack.emplace_back(ch, b0);
+    } else {
+      if (b0 < best) stack.emplace_back(ch, b0);
+      if (b1 < best) stack.emplace_back(ch + 1, b1);
+    }
+  }
+  return best;
+}
+
 // Solve the transportation problem for one cost. Masses must be non-negative and finite
 // with matching totals (checked by the caller). Zero-mass nodes are left out of the
 // simplex and get duals that keep the certificate valid over all pairs.
@@ -1364,18 +1396,57 @@ Result solve_transport(MakeCost make_cost, int32_t n, int32_t m, const double* a
     for (size_t j = 0; j < tgt_keep.size(); ++j) res.v[tgt_keep[j]] = -simplex.potential(ns + static_cast<int32_t>(j)), tgt_active[tgt_keep[j]] = 1;
   }
   // Duals of zero-mass nodes: the largest values that keep u_i + v_j <= c_ij everywhere.
-  for (int32_t j = 0; j < m; ++j) {
-    if (tgt_active[j]) continue;
-    double best = std::numeric_limits<double>::infinity();
-    for (int32_t i = 0; i < n; ++i)
-      if (src_active[i]) best = std::min(best, full(i, j) - res.u[i]);
-    res.v[j] = std::isfinite(best) ? best : 0.0;
-  }
-  for (int32_t i = 0; i < n; ++i) {
-    if (src_active[i]) continue;
-    double best = std::numeric_limits<double>::infinity();
-    for (int32_t j = 0; j < m; ++j) best = std::min(best, full(i, j) - res.v[j]);
-    res.u[i] = std::isfinite(best) ? best : 0.0;
+  // Targets first, against the active sources; then sources, against every target. For
+  // geometric costs each is a branch-and-bound search in a k-d tree with the duals as
+  // heights (RBF weights leave two thirds of the points without mass: a scan of all pairs
+  // took 13 s of a 5k x 5k sphere solve that takes 1 s), for a cost matrix a scan.
+  std::vector<int32_t> zero_targets, zero_sources;
+  for (int32_t j = 0; j < m; ++j)
+    if (!tgt_active[j]) zero_targets.push_back(j);
+  for (int32_t i = 0; i < n; ++i)
+    if (!src_active[i]) zero_sources.push_back(i);
+  if constexpr (Cost::kPrunable) {
+    std::vector<std::pair<int32_t, double>> stack;
+    const int ed = full.embed_dim();
+    if (!zero_targets.empty() && !src_keep.empty()) {
+      KdTree sources;
+      std::vector<double> pts(src_keep.size() * static_cast<size_t>(ed));
+      for (size_t k = 0; k < src_keep.size(); ++k)
+        for (int d = 0; d < ed; ++d) pts[k * ed + d] = full.source_points()[static_cast<size_t>(src_keep[k]) * ed + d];
+      sources.build(pts.data(), static_cast<int32_t>(src_keep.size()), ed);
+      std::vector<double> h(src_keep.size());
+      for (size_t k = 0; k < h.size(); ++k) h[k] = -res.u[src_keep[sources.order()[k]]];
+      sources.set_heights(h.data());
+      for (int32_t j : zero_targets) {
+        const double best = least_over_tree(sources, full, full.target_points() + static_cast<size_t>(j) * ed, h.data(),
+                                            [&](int32_t k) { return full(src_keep[sources.order()[k]], j); }, stack);
+        res.v[j] = std::isfinite(best) ? best : 0.0;
+      }
+    }
+    if (!zero_sources.empty()) {
+      KdTree targets;
+      targets.build(full.target_points(), m, ed);
+      std::vector<double> h(m);
+      for (int32_t k = 0; k < m; ++k) h[k] = -res.v[targets.order()[k]];
+      targets.set_heights(h.data());
+      for (int32_t i : zero_sources) {
+        const double best = least_over_tree(targets, full, full.source_points() + static_cast<size_t>(i) * ed, h.data(),
+                                            [&](int32_t k) { return full(i, targets.order()[k]); }, stack);
+        res.u[i] = std::isfinite(best) ? best : 0.0;
+      }
+    }
+  } else {
+    for (int32_t j : zero_targets) {
+      double best = std::numeric_limits<double>::infinity();
+      for (int32_t i = 0; i < n; ++i)
+        if (src_active[i]) best = std::min(best, full(i, j) - res.u[i]);
+      res.v[j] = std::isfinite(best) ? best : 0.0;
+    }
+    for (int32_t i : zero_sources) {
+      double best = std::numeric_limits<double>::infinity();
+      for (int32_t j = 0; j < m; ++j) best = std::min(best, full(i, j) - res.v[j]);
+      res.u[i] = std::isfinite(best) ? best : 0.0;
+    }
   }
   return res;
 }
