@@ -121,33 +121,10 @@ class LoadedImages:
     def __init__(self):
         self.created = []
 
-    def load(self, path, error):
-        """Blender's own loader: (image, float RGBA pixels top row first). ``error`` is the
-        exception class for a missing or unreadable file (it names the file)."""
-        path = bpy.path.abspath(path)
-        if not os.path.isfile(path):
-            raise error(f"file not found: {path}")
-        before = set(bpy.data.images)
-        try:
-            img = bpy.data.images.load(path, check_existing=True)
-        except RuntimeError as exc:
-            raise error(f"{path}: Blender cannot read this image ({exc})") from exc
-        if img not in before:
-            self.created.append(img)
-        w, h = img.size
-        if w == 0 or h == 0:
-            raise error(f"{path}: the image is empty or corrupt")
-        buf = np.empty(w * h * img.channels, np.float32)
-        img.pixels.foreach_get(buf)
-        px = buf.reshape(h, w, img.channels)[::-1]
-        if img.channels < 4:
-            rgb = px[..., :3] if img.channels >= 3 else np.repeat(px[..., :1], 3, -1)
-            px = np.concatenate([rgb, np.ones((h, w, 1), np.float32)], axis=-1)
-        return img, np.ascontiguousarray(px)
-
     def datablock(self, path, error):
         """Blender's image of a file, for a world or material to use: its pixels are not
-        read (Blender decodes them when it renders)."""
+        read (Blender decodes them when it renders). ``error`` is the exception class for a
+        missing or unreadable file (it names the file)."""
         path = bpy.path.abspath(path)
         if not os.path.isfile(path):
             raise error(f"file not found: {path}")
@@ -159,6 +136,20 @@ class LoadedImages:
         if img not in before:
             self.created.append(img)
         return img
+
+    def load(self, path, error):
+        """Blender's own loader: (image, float RGBA pixels top row first)."""
+        img = self.datablock(path, error)
+        w, h = img.size
+        if w == 0 or h == 0:
+            raise error(f"{bpy.path.abspath(path)}: the image is empty or corrupt")
+        buf = np.empty(w * h * img.channels, np.float32)
+        img.pixels.foreach_get(buf)
+        px = buf.reshape(h, w, img.channels)[::-1]
+        if img.channels < 4:
+            rgb = px[..., :3] if img.channels >= 3 else np.repeat(px[..., :1], 3, -1)
+            px = np.concatenate([rgb, np.ones((h, w, 1), np.float32)], axis=-1)
+        return img, np.ascontiguousarray(px)
 
     def release(self, keep=()):
         """Remove what we created, except images in ``keep``."""

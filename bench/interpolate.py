@@ -41,35 +41,7 @@ def main(size=140):
         rows.append({"example": name, "fit_seconds": fit_s, "fit_residual": fit.residual,
                      "pipeline_seconds": total, "evaluate_seconds": ev, "particles": count})
         print(f"{name:<12} | {fit_s:6.2f} {100 * fit.residual:8.3f} | {total:10.2f} {ev:15.2f} | {count}", flush=True)
-    write_json("interpolate", {"size": size, "runs": 1, "rows": rows, "moving_sky": moving_sky()})
-
-
-def moving_sky(height=512):
-    """The Moving Sky option on two of the HDRIs the bpy wheel ships (their residual skies
-    after the sun is taken out, as the add-on does): one segment's fit and transport, and one
-    in-between frame at height x 2 height."""
-    import glob
-    import importlib.util
-
-    from displacement_interpolation.core import envmap as em
-    spec = importlib.util.find_spec("bpy")
-    world = glob.glob(os.path.join(spec.submodule_search_locations[0], "*", "datafiles", "studiolights", "world"))[0]
-    maps = [em.validate(em.load(os.path.join(world, f"{n}.exr")))[0] for n in ("sunrise", "sunset")]
-    residuals = [em.split_concentrated(m)[1] for m in maps]
-    t0 = time.perf_counter()
-    sky = em.SkyInterpolation(*residuals)
-    fit = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    frame = sky.at(0.5, height, 2 * height)
-    per_frame = time.perf_counter() - t0
-    want = 0.5 * (em.map_energy(residuals[0]) + em.map_energy(residuals[1]))
-    error = float(np.abs(em.map_energy(frame) / want - 1).max())
-    print(f"moving sky sunrise -> sunset: fit + transport {fit:.2f} s, one {2 * height}x{height} frame "
-          f"{per_frame:.2f} s, energy error {error:.1e}", flush=True)
-    if error > 1e-5:
-        raise SystemExit(f"moving sky frame energy off by {error:.1e} (bound 1e-5)")
-    return {"maps": ["sunrise.exr", "sunset.exr"], "map_size": list(maps[0].shape[:2]), "segment_seconds": fit,
-            "frame_seconds": per_frame, "frame_size": [height, 2 * height], "energy_error": error}
+    write_json("interpolate", {"size": size, "runs": 1, "rows": rows})
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Production-size maps, the way an artist meets them: the built zip installed into an
 environment with only bpy, Environment Map to Lights on one map and Animate Between Environment
-Maps (the panel's defaults: 64 lights, Moving Sun) on two, at 4k, 8k and 16k. Each operator
+Maps (the panel's defaults: 64 lights, Moving Sun; and Moving Sky over 150 frames) on two,
+at 4k, 8k and 16k. Each operator
 runs in a process of its own; the figures are its wall time and the process's peak resident
 memory (what Blender itself would hold).
 
@@ -92,7 +93,11 @@ CHILD = textwrap.dedent("""
     else:
         for frame, path in zip((1, 150), maps):
             bpy.ops.di.list_add(target="MAPS", filepath=path, frame=frame)
-        result = bpy.ops.di.animate_envmaps()
+        if op == "moving_sky":  # its motion layers are written next to the saved .blend
+            bpy.ops.wm.save_as_mainfile(filepath=os.path.join(os.getcwd(), "moving_sky.blend"))
+            result = bpy.ops.di.animate_envmaps(visible_sky="MOVING_SKY")
+        else:
+            result = bpy.ops.di.animate_envmaps()
     seconds = time.perf_counter() - t0
     done.set()
     lamps = sum(1 for o in bpy.data.objects if o.type == "LIGHT" and o.name.startswith("DI Sun"))
@@ -133,7 +138,7 @@ def main():
     rows = []
     for width in args.sizes:
         maps = [make_map(width, "sunrise"), make_map(width, "sunset")]
-        for op, given in (("lights", maps[:1]), ("animate", maps)):
+        for op, given in (("lights", maps[:1]), ("animate", maps), ("moving_sky", maps)):
             got = run(python, zip_path, op, given, folder)
             row = {"width": width, "height": width // 2, "operator": op, **got}
             print(f"{width}x{width // 2} {op}: {got['seconds']:.1f} s, peak {got['peak_mb'] / 1024:.2f} GB "

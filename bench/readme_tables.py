@@ -142,16 +142,7 @@ def interpolate_table():
         lines.append(f"| {r['example']} | {sec(r['fit_seconds'])} | {100 * r['fit_residual']:.3f} % | "
                      f"{sec(r['pipeline_seconds'])} / {sec(o and o['pipeline_seconds'])} | "
                      f"{sec(r['evaluate_seconds'])} | {num(r['particles'])} |")
-    sky = {env: d["moving_sky"] for env, d in runs.items() if d and d.get("moving_sky")}
-    sky_text = ""
-    if sky:
-        parts = [f"{ENVS[env]}: {sec(s['segment_seconds'])} s per segment (three channel fits, one transport), "
-                 f"{sec(s['frame_seconds'])} s per {s['frame_size'][1]} × {s['frame_size'][0]} frame" for env, s in sky.items()]
-        first = next(iter(sky.values()))
-        sky_text = (f"\n\nMoving Sky between the bundled {' and '.join(first['maps'])} ({first['map_size'][1]} × "
-                    f"{first['map_size'][0]}, residual skies): " + "; ".join(parts) +
-                    f"; the frame's energy is the linear blend's to {max(s['energy_error'] for s in sky.values()):.0e}.")
-    return "\n".join(lines) + f"\n\nOne run each, from {provenance(base, 'interpolate-py311.json')}." + sky_text
+    return "\n".join(lines) + f"\n\nOne run each, from {provenance(base, 'interpolate-py311.json')}."
 
 
 def render_table():
@@ -215,13 +206,36 @@ def quality_table():
     return "\n".join(lines) + "\n\nOne run each, from " + provenance(d, "quality-<env>.json") + "."
 
 
+def moving_sky_table():
+    runs = {env: load("moving_sky", env) for env in ENVS}
+    if not any(runs.values()):
+        return "(no results yet: run `make bench`)"
+    lines = ["| measured | " + " | ".join(ENVS[e] for e, d in runs.items() if d) + " | target |",
+             "|---|" + "---|" * (sum(1 for d in runs.values() if d) + 1)]
+    got = [d for d in runs.values() if d]
+    rows = [("fit and transport, one pair of maps", lambda d: f"{d['bundled']['fit_seconds']:.1f} s", "≤ 10 s"),
+            ("a motion layer (evaluate + write)", lambda d: f"{1000 * (d['bundled']['layer_seconds'] + d['bundled']['write_seconds']):.0f} ms "
+             f"({d['bundled']['layer_size'][1]} × {d['bundled']['layer_size'][0]})", "≤ 200 ms"),
+            ("motion spacing", lambda d: f"{d['bundled']['spacing_deg']:.2f}°", "≤ 1.5°"),
+            ("held back at t = ½ (the bound keeping the sum ≥ 0)", lambda d: f"{100 * max(d['bundled']['held_back_half']):.3f} %", "≤ 0.1 %"),
+            ("a plain clamp would remove at t = ½", lambda d: f"{100 * max(d['bundled']['raw_clamp_half']):.3f} %", "–"),
+            ("energy off the linear blend, any frame", lambda d: f"{d['bundled']['energy_error']:.0e}", "≤ 1e-6"),
+            ("4k skyline detail kept (correlation, t = ¼ ½ ¾)", lambda d: " / ".join(f"{c:.3f}" for c in d["skyline"]["correlation"]), "≥ 0.9"),
+            ("the same at 1024 × 512 (the old frames)", lambda d: " / ".join(f"{c:.3f}" for c in d["skyline"]["at_1024x512"]), "–")]
+    for label, cell, target in rows:
+        lines.append(f"| {label} | " + " | ".join(cell(d) for d in got) + f" | {target} |")
+    return "\n".join(lines) + "\n\nBundled sunrise.exr → sunset.exr (residual skies) and 4k maps made from them with one " \
+        f"skyline painted on both; one run each, from {provenance(got[0], 'moving_sky-<env>.json')}."
+
+
 def production_table():
     runs = {env: load("production_maps", env) for env in ENVS}
     if not any(runs.values()):
         return "(no results yet: run `make bench`)"
     by = {env: {(r["width"], r["operator"]): r for r in d["rows"]} for env, d in runs.items() if d}
     keys = list(dict.fromkeys((r["width"], r["operator"]) for d in runs.values() if d for r in d["rows"]))
-    label = {"lights": "Environment Map to Lights (one map)", "animate": "Animate Between (two maps, Moving Sun)"}
+    label = {"lights": "Environment Map to Lights (one map)", "animate": "Animate Between (two maps, Moving Sun)",
+             "moving_sky": "Animate Between (two maps, Moving Sky, 150 frames)"}
     lines = ["| map | operator | " + " | ".join(f"{ENVS[e]}: s / peak GB" for e in by) + " |",
              "|---|---|" + "---|" * len(by)]
     for width, op in keys:
@@ -278,7 +292,7 @@ From {provenance(d, 'robustness-<env>.json')}."
 
 TABLES = {"quality": quality_table, "transport": transport_table, "dotmark": dotmark_table, "interpolate": interpolate_table,
           "render": render_table, "stipples": stipple_table, "production": production_table,
-          "robustness": robustness_table}
+          "robustness": robustness_table, "moving_sky": moving_sky_table}
 
 
 def main():

@@ -223,6 +223,19 @@ def contact_sheet(rows, row_titles=(), column_titles=(), gap=6, title="", scale=
     return sheet
 
 
+def side_by_side_movie(frames, left, right, folder, path, fps=12):
+    """An MP4 of two rows of renders side by side, each labelled, with the frame number:
+    ``left`` and ``right`` are (label, images) for the ``frames``."""
+    os.makedirs(folder, exist_ok=True)
+    paths = []
+    for f, a, b in zip(frames, left[1], right[1]):
+        pair = contact_sheet([[labelled(a, left[0]), labelled(b, right[0])]], gap=4)
+        p = os.path.join(folder, f"frame_{f:04d}.png")
+        write_png(p, paste(pair, text_image(f"frame {f}"), pair.shape[0] - 18, 8))
+        paths.append(p)
+    return encode_mp4(paths, path, fps=fps)
+
+
 def encode_mp4(frame_paths, path, fps=24):
     """An H.264 MP4 from PNG frames (all the same size), through Blender's own FFmpeg."""
     first = read_png(frame_paths[0])

@@ -13,7 +13,8 @@ def main():
         print(f"== {scene}", flush=True)
         subprocess.run([sys.executable, os.path.join(HERE, scene), "--out", out, *extra], check=True)
     print(f"demo done in {os.path.abspath(out)}: sun_motion/day_comparison.png, day_animation.mp4, "
-          "bundled_comparison.png, moving_sky.png; stipple_warp/contact_sheet.png, animation.mp4; figures/*.png")
+          "bundled_comparison.png, moving_sky.png, moving_sky.mp4; stipple_warp/contact_sheet.png, animation.mp4; "
+          "figures/*.png")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,8 @@ ours beside the cross-fade. The sun of skies baked half-way between keys, never 
 the interpolation, is compared with the lamps' sun (printed in degrees).
 Bundled maps: Blender's CC0 sunrise.exr -> sunset.exr, rows ours / cross-faded lamp sets /
 the cross-faded maps as world light (bundled_comparison.png), and the sky itself between
-them with Visible Sky: Moving Sky beside the cross-fade (moving_sky.png).
+them in Cycles, a wide camera on the horizon: Visible Sky: Moving Sky beside the cross-fade
+of the maps (moving_sky.png, moving_sky.mp4).
 """
 import os
 import sys
@@ -149,15 +150,8 @@ def day(args, out):
     rows = render_rows(scene, out, "day", every, {"ours": lambda: show(scene, "ours"),
                                                   "crossfade": lambda: show(scene, "crossfade")})
     # The animation: ours beside the cross-fade, labelled.
-    os.makedirs(os.path.join(out, "day_frames"), exist_ok=True)
-    frame_paths = []
-    for f, ours, fade in zip(every, rows["ours"], rows["crossfade"]):
-        pair = common.contact_sheet([[common.labelled(ours, "ours: moving lamps"),
-                                      common.labelled(fade, "cross-fade of lamp sets")]], gap=4)
-        path = os.path.join(out, "day_frames", f"frame_{f:04d}.png")
-        common.write_png(path, common.paste(pair, common.text_image(f"frame {f}"), pair.shape[0] - 18, 8))
-        frame_paths.append(path)
-    common.encode_mp4(frame_paths, os.path.join(out, "day_animation.mp4"), fps=12)
+    common.side_by_side_movie(every, ("ours: moving lamps", rows["ours"]), ("cross-fade of lamp sets", rows["crossfade"]),
+                              os.path.join(out, "day_frames"), os.path.join(out, "day_animation.mp4"))
     # The comparison sheet: five times of the day, with the sky model itself as reference.
     shots = np.linspace(1, args.frames, args.shots).round().astype(int)
     index = [every.index(int(f)) for f in shots]
@@ -234,32 +228,47 @@ def bundled(args, out):
 
 
 def moving_sky(args, out):
-    """What the camera sees of the sky itself with Visible Sky: Moving Sky, as the add-on
-    writes it (the residual skies of sunrise.exr and sunset.exr, the sun's excess taken out:
-    it travels as a disc on top), beside the cross-fade, as equirectangular strips."""
-    from displacement_interpolation.core import envmap
+    """The sky itself in Cycles between sunrise.exr and sunset.exr, a wide camera looking
+    towards the horizon between the two suns: Visible Sky: Moving Sky (the maps at their own
+    resolution plus the motion layers; the sun a disc that travels) beside the cross-fade of
+    the maps (one sun fades out where it was while the other fades in). moving_sky.mp4 plays
+    them side by side; moving_sky.png holds args.shots frames of each."""
+    envmap = common.module("core.envmap")
+    scene = stage(args)
     world_dir = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
-    maps = [envmap.validate(envmap.load(os.path.join(world_dir, n)))[0] for n in ("sunrise.exr", "sunset.exr")]
-    residuals = [envmap.split_concentrated(m)[1] for m in maps]
-    sky = envmap.SkyInterpolation(*residuals, rows=16 if args.quick else envmap.sky.SAMPLE_ROWS)
-    height = 32 if args.quick else 128
-    times = np.linspace(0.0, 1.0, args.shots)
-    exposure = 1.0 / np.percentile(np.concatenate([r.ravel() for r in residuals]), 99.0)
-
-    def display(img):  # a simple filmic curve, the same exposure for every strip
-        x = exposure * np.asarray(img, np.float64)
-        rgba = np.ones(x.shape[:2] + (4,), np.float32)
-        rgba[..., :3] = (x / (1.0 + x)) ** (1 / 2.2)
-        return rgba
-
-    ours = [display(sky.at(float(t), height, 2 * height)) for t in times]
-    fade = [display((1 - t) * envmap.sky.resize(residuals[0], height, 2 * height)
-                    + t * envmap.sky.resize(residuals[1], height, 2 * height)) for t in times]
-    sheet = common.contact_sheet([ours, fade], row_titles=["ours: the sky moves", "cross-fade"],
-                                 column_titles=[f"t = {t:.2f}" for t in times],
-                                 title="moving sky: sunrise.exr to sunset.exr, without the sun disc")
+    maps = [os.path.join(world_dir, "sunrise.exr"), os.path.join(world_dir, "sunset.exr")]
+    frames = [1, args.frames]
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.join(out, "moving_sky.blend"))  # the layers go next to it
+    suns = [envmap.dominant_direction(envmap.extract_lights(envmap.summarize(envmap.load(p)), 64)) for p in maps]
+    middle = suns[0] + suns[1]
+    azimuth = float(np.arctan2(middle[1], middle[0]))
+    cam = bpy.data.objects.new("Sky Camera", bpy.data.cameras.new("Sky Camera"))
+    cam.data.lens = 12
+    scene.collection.objects.link(cam)
+    import mathutils
+    # Beyond the set, looking out over the plain towards the horizon between the suns.
+    cam.location = (5.0 * np.cos(azimuth), 5.0 * np.sin(azimuth), 1.2)
+    look = mathutils.Vector((np.cos(azimuth), np.sin(azimuth), np.tan(np.radians(20))))
+    cam.rotation_euler = look.to_track_quat("-Z", "Y").to_euler()
+    scene.camera = cam
+    every = list(range(frames[0], frames[1] + 1))
+    rows = {}
+    for view in ("MOVING_SKY", "CROSSFADE"):
+        animate(scene, maps, frames, args.lights, visible_sky=view)
+        show(scene, "ours")
+        if view == "MOVING_SKY":
+            common.auto_exposure(scene, frames)
+        rows[view] = [common.render_frame(scene, f, os.path.join(out, f"moving_sky_{view.lower()}_{f:03d}.png"))
+                      for f in every]
+    common.side_by_side_movie(every, ("ours: Moving Sky", rows["MOVING_SKY"]), ("cross-fade of the maps", rows["CROSSFADE"]),
+                              os.path.join(out, "moving_sky_frames"), os.path.join(out, "moving_sky.mp4"))
+    shots = np.linspace(frames[0], frames[1], args.shots).round().astype(int)
+    sheet = common.contact_sheet([[rows[v][every.index(int(f))] for f in shots] for v in ("MOVING_SKY", "CROSSFADE")],
+                                 row_titles=["ours: Moving Sky", "cross-fade of the maps"],
+                                 column_titles=[f"frame {f}" for f in shots],
+                                 title="the sky in Cycles: sunrise.exr to sunset.exr")
     common.write_png(os.path.join(out, "moving_sky.png"), sheet)
-    print(f"[sun_motion] wrote {out}/moving_sky.png")
+    print(f"[sun_motion] wrote {out}/moving_sky.png and moving_sky.mp4")
 
 
 def main():

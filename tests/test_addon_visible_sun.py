@@ -81,23 +81,42 @@ def test_disc_energy_is_the_concentrated_energy_and_linear(skies):
     assert not [n for n in bpy.context.scene.world.node_tree.nodes if n.type == "MATH" and n.operation == "DIVIDE"]
 
 
-def render_world(tmp_path, frame, name):
-    """The world alone, as an equirectangular map (Blender's own mapping), linear EXR."""
+def equirect_render(path, frame, size, samples=16):
+    """The world alone, as an equirectangular map (Blender's own mapping), linear EXR, read
+    back as RGB top row first."""
     scene = bpy.context.scene
     cam = bpy.data.objects.get("Pano") or bpy.data.objects.new("Pano", bpy.data.cameras.new("Pano"))
     if cam.name not in scene.collection.objects:
         scene.collection.objects.link(cam)
     scene.camera = sky_bake.equirect_camera(cam.data, cam)
     scene.render.engine = "CYCLES"
-    scene.cycles.samples = 16
+    scene.cycles.samples = samples
     scene.cycles.use_denoising = False
-    scene.render.resolution_x, scene.render.resolution_y = 720, 360
+    scene.render.resolution_x, scene.render.resolution_y = size
     scene.view_settings.view_transform = "Standard"
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.frame_set(frame)
-    scene.render.filepath = str(tmp_path / f"{name}.exr")
+    scene.render.filepath = str(path)
     bpy.ops.render.render(write_still=True)
-    return blender_pixels(scene.render.filepath) @ em.LUMA
+    return blender_pixels(scene.render.filepath)
+
+
+def render_world(tmp_path, frame, name):
+    return equirect_render(tmp_path / f"{name}.exr", frame, (720, 360)) @ em.LUMA
+
+
+def render_layered(tmp_path, frame):
+    """The world's sky alone (the sun discs unlinked), rendered at 128 x 64 with a box filter."""
+    nt = bpy.context.scene.world.node_tree
+    bpy.context.scene.cycles.pixel_filter_type = "BOX"
+    add = next(n for n in nt.nodes if n.type == "ADD_SHADER")  # sky + discs: keep the sky only
+    target = add.outputs[0].links[0].to_socket
+    nt.links.new(add.inputs[0].links[0].from_socket, target)
+    try:
+        return equirect_render(tmp_path / f"layered_{frame}.exr", frame, (128, 64))
+    finally:
+        nt.links.new(add.outputs[0], target)
+        bpy.context.scene.cycles.pixel_filter_type = "BLACKMAN_HARRIS"
 
 
 def peaks(lum):
@@ -171,6 +190,23 @@ def test_moving_sky_writes_frames_next_to_the_blend_and_the_world_plays_them(tmp
         sky = (1 - t) * residual[0] + t * residual[1] + em.sky.resize(layer, 32, 64)
         assert sky.min() >= -1e-5 * sky.max(), frame
         assert np.allclose(em.map_energy(sky), (1 - t) * energy[0] + t * energy[1], rtol=1e-5), frame  # float32 files
+    # Cycles renders exactly that world: the camera branch at frame 3 (no discs there: the
+    # sun is taken out of the residuals and shown as a disc, so compare away from it).
+    rendered = render_layered(tmp_path, 3)
+    t = 0.5
+    layer = em.load(folder / "sky_0003.exr").astype(np.float64)
+    want = np.maximum((1 - t) * em.sky.resize(residual[0], *rendered.shape[:2])
+                      + t * em.sky.resize(residual[1], *rendered.shape[:2])
+                      + em.sky.resize(layer, *rendered.shape[:2]), 0.0)
+    dirs = em.pixel_directions(*rendered.shape[:2])
+    away = np.ones(rendered.shape[:2], bool)
+    for sun in (direction(20, 0), direction(40, 50)):
+        away &= dirs @ sun < np.cos(np.radians(12))
+    err = np.abs(rendered - want)[away].mean() / want[away].mean()
+    print(f"layered world in Cycles against the numpy mix: {100 * err:.2f} % mean error")
+    assert err < 0.03, err  # the world samples the textures between pixels: bilinear vs bilinear
+    assert np.abs(rendered - want)[away].mean() < 0.2 * np.abs(em.sky.resize(layer, *rendered.shape[:2])[away]).mean() \
+        or not layer.any()  # the motion layer is really in the render
     # A rerun replaces the folder; the sun discs are still there on top.
     assert bpy.ops.di.animate_envmaps(count=8, visible_sky="MOVING_SKY") == {"FINISHED"}
     assert len(list(folder.glob("*.exr"))) == 5

@@ -47,3 +47,17 @@ def test_interpolated_sun_matches_a_held_out_sky(tmp_path):
     truth = dominant(em.extract_lights(bake_sky(held_out, tmp_path / "mid.exr"), 64))
     mid = em.interpolate_lights(*keys).at(0.5)
     assert angle_deg(dominant(mid), truth) <= 0.18  # measured 0.055 (bpy 4.5) and 0.059 degrees (5.3)
+
+
+def test_a_lamp_budget_keeps_the_sun_on_its_path(tmp_path):
+    """"Lights: 64" is the scene's lamp count: for two and for three keys the chained paths
+    number at most 64, and half way between two baked skies the lamps' sun is within 2
+    degrees of the great-circle midpoint (measured 0.05-0.1 degrees)."""
+    suns = [sun_direction(math.radians(el), math.radians(rot)) for el, rot in ((20, -30), (35, 40), (15, 120))]
+    keys = [em.summarize(bake_sky(d, tmp_path / f"b{k}.exr")) for k, d in enumerate(suns)]
+    for count in (2, 3):
+        paths, per_map = em.interpolate_within(lambda n: [em.extract_lights(k, n) for k in keys[:count]], 64, count)
+        assert paths.lamps <= 64 and per_map >= 64 // count
+        for k in range(count - 1):
+            midpoint = Sphere().geodesic(suns[k][None], suns[k + 1][None], 0.5)[0]
+            assert angle_deg(dominant(paths.at(k + 0.5)), midpoint) <= 2.0

@@ -41,8 +41,10 @@ def test_demo_runs_and_writes_its_sheets_and_animations(tmp_path):
     assert px[..., :3].std() > 0.05  # renders and labels, not a blank sheet
     assert movie_frames(str(sun / "day_animation.mp4"))[0] == 5  # --quick: five frames, ours | cross-fade
     assert (sun / "bundled_comparison.png").is_file()
-    size, px = sheet(str(sun / "moving_sky.png"))  # two rows of three 64 x 32 skies
-    assert size[0] > 3 * 64 and size[1] > 2 * 32 and px[..., :3].std() > 0.05
+    size, px = sheet(str(sun / "moving_sky.png"))  # two rows (Moving Sky, cross-fade) of three 64 x 36 renders
+    assert size[0] > 3 * 64 and size[1] > 2 * 36 and px[..., :3].std() > 0.05
+    assert movie_frames(str(sun / "moving_sky.mp4"))[0] == 5
+    assert len(list((sun / "moving_sky_di_sky").glob("sky_*.exr"))) == 5  # the motion layers, next to the .blend
     assert "held-out sky" in proc.stdout and "sun error" in proc.stdout
     warp = tmp_path / "stipple_warp"
     assert movie_frames(str(warp / "animation.mp4"))[0] == 4

@@ -42,7 +42,7 @@ from .summary import MapSummary
 # own resolution, and cross-fades.
 SAMPLE_ROWS = 128
 # Frequency bands of the motion (section 3.4): 2 blends the smooth sky (a grid of LOW_ROWS
-# rows) and moves the rest (clouds, the glow round the sun); 1 moves everything.
+# rows) and moves the light above it (clouds, the glow round the sun); 1 moves everything.
 SKY_BANDS = 2
 LOW_ROWS = 8
 # Rows of the motion layer written per frame (twice the motion spacing's).
@@ -204,9 +204,12 @@ class SkyMotion:
         if (fa @ LUMA).any() and (fb @ LUMA).any():   # else a black sky: it fades
             if bands == 2:
                 # The smooth sky (LOW_ROWS rows, ~22 degrees, upsampled) is the blended band:
-                # it contributes nothing to the motion, so only the rest is fitted and moved.
-                fa, fb = (f - sample(resize(downsample(s, LOW_ROWS), rows, 2 * rows), dirs) for f, s in
-                          ((fa, small[0]), (fb, small[1])))
+                # it contributes nothing to the motion, so only the rest is fitted. Of that,
+                # the light above the smooth sky moves (clouds, the glow round the sun); what
+                # is darker than it (trees, a skyline) stays and cross-fades: moved, it would
+                # fly through the sky as dark blobs.
+                fa, fb = (np.maximum(f - sample(resize(downsample(s, LOW_ROWS), rows, 2 * rows), dirs), 0.0)
+                          for f, s in ((fa, small[0]), (fb, small[1])))
             self.moving = DisplacementInterpolation(dirs, fa, dirs, fb, manifold="sphere", neighbor=neighbor,
                                                     cutoff=SKY_CUTOFF, fit_iterations=SKY_FIT_ITERATIONS,
                                                     channel_weights=LUMA, **budget.forward("sky interpolation"))
