@@ -14,7 +14,7 @@ PYTEST_ARGS ?=
 # Generated calls per C API function (and per transport fuzz) under the sanitizers.
 SANITIZE_EXAMPLES ?= 4000
 
-.PHONY: help setup native test demo extension bench sanitize fuzz clean
+.PHONY: help setup native test demo extension bench sanitize fuzz docs readme-images clean
 # The stamps are real results (a built venv), not intermediates make may delete.
 .PRECIOUS: .venv/%/.deps .venv/%/.installed
 
@@ -25,6 +25,8 @@ help:
 	@echo "make bench      run the benchmarks in both environments (bench/results/, README tables)"
 	@echo "make sanitize   build the solver with ASan+UBSan, fuzz its C API and run the transport tests"
 	@echo "make fuzz       the long, randomised solver fuzz (not part of make test)"
+	@echo "make docs       the library reference as HTML (pdoc) in build/docs"
+	@echo "make readme-images  copy make demo's headline renders into docs/images"
 
 # One virtual environment per Blender generation, from pinned requirements.
 .venv/%/.deps: requirements-%.txt requirements-build.txt tools/find_python.sh
@@ -85,6 +87,14 @@ sanitize: .venv/py311/.installed
 	  -k "not 20k and not time_limit and not progress_callback and not ctrl_c"; rc=$$?; \
 	.venv/py311/bin/pip install -q --force-reinstall --no-deps build/wheels/displacement_interpolation_native-*manylinux*.whl; \
 	exit $$rc
+
+docs: .venv/py313/.installed requirements-docs.txt
+	.venv/py313/bin/pip install -q -r requirements-docs.txt
+	.venv/py313/bin/python -m pdoc --docformat numpy -o build/docs displacement_interpolation.core
+	@echo "the library reference: build/docs/index.html"
+
+readme-images: .venv/py313/.installed
+	.venv/py313/bin/python tools/readme_images.py out
 
 clean:
 	rm -rf build dist out

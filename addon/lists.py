@@ -24,6 +24,18 @@ def _list(context, target):
     return st, getattr(st, name), index
 
 
+class ListOperator:
+    """What every list operator shares: which list it works on, and that the scene has
+    the add-on's settings."""
+    bl_options = {"REGISTER", "UNDO"}
+
+    target: EnumProperty(name="List", items=TARGETS[:2], description="Which list of the Displacement panel")
+
+    @classmethod
+    def poll(cls, context):
+        return getattr(context.scene, "di_settings", None) is not None
+
+
 class DI_UL_keys(bpy.types.UIList):
     """A row per key: the file (name, full path in the tooltip) and its frame."""
 
@@ -35,25 +47,20 @@ class DI_UL_keys(bpy.types.UIList):
         row.prop(item, "frame", text="")
 
 
-class DI_OT_list_add(bpy.types.Operator):
+class DI_OT_list_add(ListOperator, bpy.types.Operator):
     """Add files to a list of the Displacement panel (several at once from the file browser,
     or dropped onto the 3D View). Without a frame, the first files of an empty list spread
     over the scene's frame range and later ones continue the list's spacing"""
     bl_idname = "di.list_add"
     bl_label = "Add Files"
-    bl_options = {"REGISTER", "UNDO"}
 
-    target: EnumProperty(name="List", items=TARGETS, default="AUTO")
-    filepath: StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
+    target: EnumProperty(name="List", items=TARGETS, default="AUTO", description="Which list the files join")
+    filepath: StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"}, description="A file to add")
     directory: StringProperty(subtype="DIR_PATH", options={"SKIP_SAVE", "HIDDEN"})
     files: CollectionProperty(type=bpy.types.OperatorFileListElement, options={"SKIP_SAVE", "HIDDEN"})
     frame: IntProperty(name="Frame", default=1, description="Frame of the first added file (default: automatic)",
                        options={"SKIP_SAVE"})
     filter_glob: StringProperty(default="*" + ";*".join(props.IMAGE_EXTENSIONS), options={"HIDDEN"})
-
-    @classmethod
-    def poll(cls, context):
-        return getattr(context.scene, "di_settings", None) is not None
 
     def _paths(self):
         if self.files and self.directory:
@@ -120,17 +127,10 @@ def spread(start, end, count):
     return [round(start + k * (end - start) / (count - 1)) for k in range(count)]
 
 
-class DI_OT_list_remove(bpy.types.Operator):
+class DI_OT_list_remove(ListOperator, bpy.types.Operator):
     """Remove the active entry of the list"""
     bl_idname = "di.list_remove"
     bl_label = "Remove"
-    bl_options = {"REGISTER", "UNDO"}
-
-    target: EnumProperty(name="List", items=TARGETS[:2])
-
-    @classmethod
-    def poll(cls, context):
-        return getattr(context.scene, "di_settings", None) is not None
 
     def execute(self, context):
         st, items, index = _list(context, self.target)
@@ -143,19 +143,15 @@ class DI_OT_list_remove(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class DI_OT_list_move(bpy.types.Operator):
+class DI_OT_list_move(ListOperator, bpy.types.Operator):
     """Move the active file up or down the list: it swaps places, and frames, with its
     neighbour, so it plays earlier or later"""
     bl_idname = "di.list_move"
     bl_label = "Move"
-    bl_options = {"REGISTER", "UNDO"}
 
-    target: EnumProperty(name="List", items=TARGETS[:2])
-    direction: EnumProperty(name="Direction", items=[("UP", "Up", ""), ("DOWN", "Down", "")])
-
-    @classmethod
-    def poll(cls, context):
-        return getattr(context.scene, "di_settings", None) is not None
+    direction: EnumProperty(name="Direction", items=[("UP", "Up", "Earlier in the list"),
+                                                     ("DOWN", "Down", "Later in the list")],
+                            description="Which way the active file moves")
 
     def execute(self, context):
         st, items, index = _list(context, self.target)
@@ -170,18 +166,10 @@ class DI_OT_list_move(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class DI_OT_list_distribute(bpy.types.Operator):
+class DI_OT_list_distribute(ListOperator, bpy.types.Operator):
     """Spread the list's frames evenly over the scene's frame range, in list order"""
     bl_idname = "di.list_distribute"
     bl_label = "Distribute Frames"
-    bl_options = {"REGISTER", "UNDO"}
-
-    target: EnumProperty(name="List", items=TARGETS[:2])
-
-    @classmethod
-    def poll(cls, context):
-        st = getattr(context.scene, "di_settings", None)
-        return st is not None
 
     def execute(self, context):
         _, items, _ = _list(context, self.target)

@@ -9,18 +9,13 @@ import shutil
 
 import bpy
 import numpy as np
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.props import EnumProperty, FloatProperty, StringProperty
 
 from ..core import defaults, envmap, stipple
 from ..core.errors import EnvmapError, InputError, StippleError
 from ..core.progress import Budget
 from . import jobs, prefs, props, scene_data, stipples, sun_lamps
 
-# Operator property -> the scene setting it defaults to.
-LIGHT_SETTINGS = {"count": "light_count", "mode": "light_mode", "set_world": "set_world", "hybrid": "hybrid",
-                  "hybrid_solid_angle": "hybrid_solid_angle", "visible_sky": "visible_sky"}
-STIPPLE_SETTINGS = {"count": "stipple_count", "iterations": "stipple_iterations", "seed": "seed",
-                    "size_variation": "size_variation", "shape": "shape"}
 
 
 def _settings_fill(op, context, mapping):
@@ -118,10 +113,11 @@ class DI_OT_envmap_to_lights(LoadingOperator, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO", "PRESET"}
     file_property = "filepath"
 
-    filepath: StringProperty(name="Map", subtype="FILE_PATH", options={"SKIP_SAVE"})
+    filepath: StringProperty(name="Map", subtype="FILE_PATH", options={"SKIP_SAVE"},
+                             description="The environment map (.exr or .hdr) to split into lamps")
     filter_glob: StringProperty(default="*.exr;*.hdr", options={"HIDDEN"})
-    count: IntProperty(name="Lights", default=defaults.LIGHT_COUNT, min=1, max=5000)
-    mode: EnumProperty(name="Mode", items=props.LIGHT_MODES, default="luminance")
+    count: props.light_count()
+    mode: props.light_mode()
 
     def prepare(self, context):
         _settings_fill(self, context, {"count": "light_count", "mode": "light_mode"})
@@ -154,21 +150,19 @@ class DI_OT_animate_envmaps(LoadingOperator, bpy.types.Operator):
     bl_label = "Animate Between Environment Maps"
     bl_options = {"REGISTER", "UNDO", "PRESET"}
 
-    count: IntProperty(name="Lights", default=defaults.LIGHT_COUNT, min=1, max=5000)
-    mode: EnumProperty(name="Mode", items=props.LIGHT_MODES, default="luminance")
-    set_world: BoolProperty(name="Camera Sees Maps", default=True,
-                            description="World shows the cross-faded maps to the camera; lamps do the lighting")
-    visible_sky: EnumProperty(name="Visible Sky", items=props.VISIBLE_SKY, default="SUN_DISCS")
-    hybrid: BoolProperty(name="Hybrid", default=False, description=props.HYBRID_HELP)
-    hybrid_solid_angle: FloatProperty(name="Concentrated Solid Angle", default=defaults.CONCENTRATED_SOLID_ANGLE,
-                                      min=1e-5, max=12.0, description=props.HYBRID_ANGLE_HELP)
+    count: props.light_count()
+    mode: props.light_mode()
+    set_world: props.set_world()
+    visible_sky: props.visible_sky()
+    hybrid: props.hybrid()
+    hybrid_solid_angle: props.hybrid_solid_angle()
 
     @classmethod
     def poll(cls, context):
         return super().poll(context) and _two_in_list(cls, context, "envmaps", "environment maps")
 
     def prepare(self, context):
-        _settings_fill(self, context, LIGHT_SETTINGS)
+        _settings_fill(self, context, props.LIGHT_SETTINGS)
         frames, paths = _keys(context.scene.di_settings.envmaps, "environment maps")
         paths = [_map_path(p) for p in paths]
         loader = self._loader()
@@ -278,18 +272,19 @@ class DI_OT_image_to_stipples(LoadingOperator, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO", "PRESET"}
     file_property = "filepath"
 
-    filepath: StringProperty(name="Image", subtype="FILE_PATH", options={"SKIP_SAVE"})
+    filepath: StringProperty(name="Image", subtype="FILE_PATH", options={"SKIP_SAVE"},
+                             description="The image to stipple (dark is dense)")
     filter_glob: StringProperty(default="*" + ";*".join(props.IMAGE_EXTENSIONS), options={"HIDDEN"})
-    count: IntProperty(name="Stipples", default=defaults.STIPPLE_COUNT, min=1, max=100000)
-    iterations: IntProperty(name="Lloyd Iterations", default=defaults.LLOYD_ITERATIONS, min=0, max=500)
-    seed: IntProperty(name="Seed", default=0, min=0)
-    dot_radius: FloatProperty(name="Dot Radius (px)", default=0.0, min=0.0, description="0: from the stipple spacing")
-    size_variation: FloatProperty(name="Size Variation", default=0.0, min=0.0, max=1.0,
-                                  description="Dots grow with the local darkness (0: all dots equal)")
-    shape: EnumProperty(name="Shape", default="DOTS", items=props.STIPPLE_SHAPES)
+    count: props.stipple_count()
+    iterations: props.stipple_iterations()
+    seed: props.seed()
+    dot_radius: FloatProperty(name="Dot Radius (px)", default=0.0, min=0.0,
+                              description="The dots' radius in image pixels (0: from the stipple spacing)")
+    size_variation: props.size_variation()
+    shape: props.shape()
 
     def prepare(self, context):
-        _settings_fill(self, context, STIPPLE_SETTINGS)
+        _settings_fill(self, context, props.STIPPLE_SETTINGS)
         _, px = self._loader().load(self.filepath, StippleError)
         self._images.release()  # only the pixels are needed
         self._pixels = px
@@ -315,20 +310,18 @@ class DI_OT_animate_stipple_warp(LoadingOperator, bpy.types.Operator):
     bl_label = "Animate Stipple Warp"
     bl_options = {"REGISTER", "UNDO", "PRESET"}
 
-    count: IntProperty(name="Stipples", default=defaults.STIPPLE_COUNT, min=1, max=100000)
-    iterations: IntProperty(name="Lloyd Iterations", default=defaults.LLOYD_ITERATIONS, min=0, max=500)
-    seed: IntProperty(name="Seed", default=0, min=0)
-    size_variation: FloatProperty(name="Size Variation", default=0.0, min=0.0, max=1.0,
-                                  description="Dots grow with the local darkness and blend to their partner's size "
-                                              "(two images only)")
-    shape: EnumProperty(name="Shape", default="DOTS", items=props.STIPPLE_SHAPES)
+    count: props.stipple_count()
+    iterations: props.stipple_iterations()
+    seed: props.seed()
+    size_variation: props.size_variation()
+    shape: props.shape()
 
     @classmethod
     def poll(cls, context):
         return super().poll(context) and _two_in_list(cls, context, "stipple_images", "images")
 
     def prepare(self, context):
-        _settings_fill(self, context, STIPPLE_SETTINGS)
+        _settings_fill(self, context, props.STIPPLE_SETTINGS)
         frames, paths = _keys(context.scene.di_settings.stipple_images, "images")
         if (self.size_variation > 0 or self.shape == "LINES") and len(paths) > 2:
             raise InputError("size variation and lines blend between two images; use dots of one size for a sequence")
@@ -380,7 +373,9 @@ class DI_OT_select_result(bpy.types.Operator):
     bl_label = "Select Result"
     bl_options = {"REGISTER", "UNDO"}
 
-    role: EnumProperty(name="Result", items=[(r, label, "") for r, label in scene_data.ROLE_LABELS.items()])
+    role: EnumProperty(name="Result", items=[(r, label, f"The {label.lower()} this add-on built")
+                                             for r, label in scene_data.ROLE_LABELS.items()],
+                       description="Which result to select")
 
     @classmethod
     def poll(cls, context):

@@ -1,8 +1,9 @@
-"""Sidebar tab "Displacement" in the 3D View (and the map controls in World properties):
-the lists, the settings the operators use, the buttons, and what was built last."""
+"""Sidebar tab "Displacement" in the 3D View (and the map controls in World properties): each
+list with its buttons and what was built last, and a sub-panel of the settings the operators
+use, laid out with property split as Blender's own panels are."""
 import bpy
 
-from . import jobs, scene_data
+from . import jobs, props, scene_data
 
 
 def draw_key_list(layout, st, target, collection, index):
@@ -40,66 +41,104 @@ def draw_active_button(layout, items, index, idname, icon):
         op.filepath = active.filepath
 
 
-def draw_envmap(layout, scene):
-    st = scene.di_settings
-    col = layout.column()
-    jobs.draw_progress(col)
-    draw_key_list(col, st, "MAPS", "envmaps", "envmap_index")
-    col.prop(st, "light_count")
-    col.prop(st, "light_mode")
-    col.prop(st, "set_world")
-    if st.set_world or st.hybrid:
-        col.prop(st, "visible_sky")
-    col.prop(st, "hybrid")
-    if st.hybrid:
-        col.prop(st, "hybrid_solid_angle")
-    draw_active_button(col, st.envmaps, st.envmap_index, "di.envmap_to_lights", "LIGHT_SUN")
-    col.operator("di.animate_envmaps", icon="ANIM")
-    draw_result(col, scene, scene_data.ROLE_MAP_LIGHTS)
-    draw_result(col, scene, scene_data.ROLE_LAMPS)
-
-
-def draw_stipples(layout, scene):
-    st = scene.di_settings
-    col = layout.column()
-    jobs.draw_progress(col)
-    draw_key_list(col, st, "IMAGES", "stipple_images", "stipple_index")
-    for name in ("stipple_count", "stipple_iterations", "seed", "size_variation", "shape"):
-        col.prop(st, name)
-    draw_active_button(col, st.stipple_images, st.stipple_index, "di.image_to_stipples", "PARTICLES")
-    col.operator("di.animate_stipple_warp", icon="ANIM")
-    draw_result(col, scene, scene_data.ROLE_STIPPLES)
-    draw_result(col, scene, scene_data.ROLE_WARP)
-
-
-class DI_PT_envmap_view3d(bpy.types.Panel):
-    bl_label = "Environment Maps"
+class Panel:
+    """What every panel of the add-on shares: the sidebar tab, and layouts with property split."""
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Displacement"
 
-    def draw(self, context):
-        draw_envmap(self.layout, context.scene)
+    @classmethod
+    def poll(cls, context):
+        return getattr(context.scene, "di_settings", None) is not None
+
+    def split_layout(self):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        return layout.column()
 
 
-class DI_PT_envmap_world(bpy.types.Panel):
-    bl_label = "Displacement Interpolation"
+class WorldPanel(Panel):
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
     bl_context = "world"
 
+
+def draw_list_panel(layout, scene, target, still, animate, icon):
+    """A list panel: the running job's progress, the list and its buttons, the operator on
+    the active file (``still``, a role), the one on the whole list (``animate``), and what
+    each built last."""
+    name, index, _ = props.LISTS[target]
+    st = scene.di_settings
+    col = layout.column()
+    jobs.draw_progress(col)
+    draw_key_list(col, st, target, name, index)
+    draw_active_button(col, getattr(st, name), getattr(st, index), still[0], icon)
+    col.operator(animate[0], icon="ANIM")
+    draw_result(col, scene, still[1])
+    draw_result(col, scene, animate[1])
+
+
+class EnvmapPanel:
+    """The maps, their buttons and what they built."""
+    bl_label = "Environment Maps"
+
     def draw(self, context):
-        draw_envmap(self.layout, context.scene)
+        draw_list_panel(self.layout, context.scene, "MAPS", ("di.envmap_to_lights", scene_data.ROLE_MAP_LIGHTS),
+                        ("di.animate_envmaps", scene_data.ROLE_LAMPS), "LIGHT_SUN")
 
 
-class DI_PT_stipples_view3d(bpy.types.Panel):
+class EnvmapSettings:
+    """The settings of the map operators (a property a call does not set takes these)."""
+    bl_label = "Lights and Sky"
+
+    def draw(self, context):
+        st = context.scene.di_settings
+        col = self.split_layout()
+        col.prop(st, "light_count")
+        col.prop(st, "light_mode")
+        col.prop(st, "set_world")
+        if st.set_world or st.hybrid:
+            col.prop(st, "visible_sky")
+        col.prop(st, "hybrid")
+        if st.hybrid:
+            col.prop(st, "hybrid_solid_angle")
+
+
+class DI_PT_envmap_view3d(EnvmapPanel, Panel, bpy.types.Panel):
+    pass
+
+
+class DI_PT_envmap_view3d_settings(EnvmapSettings, Panel, bpy.types.Panel):
+    bl_parent_id = "DI_PT_envmap_view3d"
+
+
+class DI_PT_envmap_world(EnvmapPanel, WorldPanel, bpy.types.Panel):
+    bl_label = "Displacement Interpolation"
+
+
+class DI_PT_envmap_world_settings(EnvmapSettings, WorldPanel, bpy.types.Panel):
+    bl_parent_id = "DI_PT_envmap_world"
+
+
+class DI_PT_stipples_view3d(Panel, bpy.types.Panel):
     bl_label = "Stipples"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Displacement"
 
     def draw(self, context):
-        draw_stipples(self.layout, context.scene)
+        draw_list_panel(self.layout, context.scene, "IMAGES", ("di.image_to_stipples", scene_data.ROLE_STIPPLES),
+                        ("di.animate_stipple_warp", scene_data.ROLE_WARP), "PARTICLES")
 
 
-CLASSES = [DI_PT_envmap_view3d, DI_PT_envmap_world, DI_PT_stipples_view3d]
+class DI_PT_stipples_view3d_settings(Panel, bpy.types.Panel):
+    bl_label = "Stipple Settings"
+    bl_parent_id = "DI_PT_stipples_view3d"
+
+    def draw(self, context):
+        st = context.scene.di_settings
+        col = self.split_layout()
+        for name in ("stipple_count", "stipple_iterations", "seed", "size_variation", "shape"):
+            col.prop(st, name)
+
+
+CLASSES = [DI_PT_envmap_view3d, DI_PT_envmap_view3d_settings, DI_PT_envmap_world, DI_PT_envmap_world_settings,
+           DI_PT_stipples_view3d, DI_PT_stipples_view3d_settings]

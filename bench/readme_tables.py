@@ -1,9 +1,10 @@
-"""Rewrite README.md's benchmark tables from bench/results/*.json (run by make bench), so
-every figure there has a results file and a command behind it.
+"""Rewrite the benchmark tables of docs/benchmarks.md and README.md's summary from
+bench/results/*.json (run by make bench), so every figure there has a results file and a
+command behind it.
 
-    python bench/readme_tables.py [--check]      (--check: fail if README is out of date)
+    python bench/readme_tables.py [--check]      (--check: fail if a page is out of date)
 
-A table sits between <!-- bench:NAME --> and <!-- /bench:NAME --> in README.md.
+A table sits between <!-- bench:NAME --> and <!-- /bench:NAME --> in its page.
 """
 import json
 import os
@@ -12,6 +13,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 README = os.path.join(HERE, "..", "README.md")
+BENCHMARKS = os.path.join(HERE, "..", "docs", "benchmarks.md")
 ENVS = {"py311": "bpy 4.5 / Python 3.11", "py313": "bpy 5.3 / Python 3.13"}
 
 
@@ -245,10 +247,7 @@ def production_table():
             cells.append("–" if r is None else f"{r['seconds']:.1f} / {r['peak_mb'] / 1024:.2f}")
         lines.append(f"| {width // 1024}k × {width // 2048}k | {label[op]} | " + " | ".join(cells) + " |")
     d = next(v for v in runs.values() if v)
-    return "
-".join(lines) + ("
-
-One run each, every operator in a fresh process of an environment with only bpy "
+    return "\n".join(lines) + ("\n\nOne run each, every operator in a fresh process of an environment with only bpy "
                                "and the installed Linux zip; peak = the process's peak resident memory, Blender's "
                                "own included. From " + provenance(d, "production_maps-<env>.json") + ".")
 
@@ -277,39 +276,81 @@ def robustness_table():
             mem_lines.append(f"{ENVS[env]}: " + ", ".join(f"{num(r['n'])} points {r['peak_mb']:.0f} MB measured / "
                                                          f"{r['estimate_mb']:.0f} MB estimated" for r in rows))
     d = next(v for v in runs.values() if v)
-    return "
-".join(lines) + (f"
-
-{case}: {text}." if limits else "") + \
-        ("
-
-Peak memory of a solve (random masses, n × n, a fresh process each) against the estimate "
+    return "\n".join(lines) + (f"\n\n{case}: {text}." if limits else "") + \
+        ("\n\nPeak memory of a solve (random masses, n × n, a fresh process each) against the estimate "
          "`solve` checks before it starts: " + "; ".join(mem_lines) + "." if mem_lines else "") + \
-        f"
-
-From {provenance(d, 'robustness-<env>.json')}."
+        f"\n\nFrom {provenance(d, 'robustness-<env>.json')}."
 
 
-TABLES = {"quality": quality_table, "transport": transport_table, "dotmark": dotmark_table, "interpolate": interpolate_table,
-          "render": render_table, "stipples": stipple_table, "production": production_table,
-          "robustness": robustness_table, "moving_sky": moving_sky_table}
+def summary_table():
+    """README's few headline figures, each from a results file (the rest: docs/benchmarks.md)."""
+    lines = ["| what | measured | where |", "|---|---|---|"]
+    prod = load("production_maps", "py313") or load("production_maps", "py311")
+    if prod:
+        by = {(r["width"], r["operator"]): r for r in prod["rows"]}
+        for width in (8192, 16384):
+            parts = [f"{label} {by[(width, op)]['seconds']:.1f} s / {by[(width, op)]['peak_mb'] / 1024:.1f} GB"
+                     for op, label in (("lights", "map to lights"), ("animate", "two maps, Moving Sun"),
+                                       ("moving_sky", "two maps, Moving Sky (150 frames)")) if (width, op) in by]
+            if parts:
+                lines.append(f"| {width // 1024}k × {width // 2048}k EXR, only bpy + the zip | " + "; ".join(parts) +
+                             " | production maps |")
+    sky = load("moving_sky", "py313") or load("moving_sky", "py311")
+    if sky:
+        b = sky["bundled"]
+        lines.append(f"| Moving Sky, a pair of maps | fit + transport {b['fit_seconds']:.1f} s, a layer "
+                     f"{1000 * (b['layer_seconds'] + b['write_seconds']):.0f} ms; motion {b['spacing_deg']:.1f}°; "
+                     f"a 4k skyline's detail kept at {min(sky['skyline']['correlation']):.3f} correlation | Moving Sky |")
+    dot = load("dotmark", "py311")
+    if dot:
+        for size in (128, 256):
+            t = [r["ours_1t"]["min"] for r in dot["rows"] if r["size"] == size]
+            if t:
+                lines.append(f"| exact transport, DOTmark-style {size}² pairs (every class) | {min(t):.2f}–{max(t):.2f} s "
+                             f"on one thread, certified | DOTmark |")
+        sp = [r["pot_emd"]["seconds"] / r["ours_1t"]["min"] for r in dot["rows"] if r["size"] == 64 and r.get("pot_emd")]
+        if sp:
+            lines.append(f"| against POT's `emd` on 64² pairs | {min(sp):.0f}–{max(sp):.0f}× faster | DOTmark |")
+    rob = load("robustness", "py313") or load("robustness", "py311")
+    if rob:
+        rows = {r["case"]: r for r in rob["rows"]}
+        for case in ("10k sources at one point -> 10k random targets", "16 sources -> 200k random targets"):
+            if case in rows:
+                lines.append(f"| {case} | {rows[case]['seconds']:.2f} s | what users bring |")
+        big = [m for m in rob.get("memory", []) if m["n"] >= 1000000]
+        if big:
+            lines.append(f"| random masses, 1,000,000 a side | {big[0]['seconds']:.0f} s, {big[0]['peak_mb'] / 1024:.2f} GB "
+                         f"peak | what users bring |")
+    return "\n".join(lines) + "\n\nFrom `bench/results/` (`make bench`); the tables behind each line are in " \
+        "[docs/benchmarks.md](docs/benchmarks.md)."
+
+
+TABLES = {BENCHMARKS: {"quality": quality_table, "transport": transport_table, "dotmark": dotmark_table,
+                       "interpolate": interpolate_table, "render": render_table, "stipples": stipple_table,
+                       "production": production_table, "robustness": robustness_table,
+                       "moving_sky": moving_sky_table},
+          README: {"summary": summary_table}}
 
 
 def main():
-    text = open(README).read()
-    new = text
-    for name, make in TABLES.items():
-        pattern = re.compile(rf"(<!-- bench:{name} -->\n)(?:.*?\n)?(<!-- /bench:{name} -->)", re.S)
-        if not pattern.search(new):
-            raise SystemExit(f"README.md has no <!-- bench:{name} --> ... <!-- /bench:{name} --> block")
-        new = pattern.sub(lambda m: m.group(1) + make() + "\n" + m.group(2), new)
-    if "--check" in sys.argv:
+    stale = []
+    for page, tables in TABLES.items():
+        text = open(page).read()
+        new = text
+        for name, make in tables.items():
+            pattern = re.compile(rf"(<!-- bench:{name} -->\n)(?:.*?\n)?(<!-- /bench:{name} -->)", re.S)
+            if not pattern.search(new):
+                raise SystemExit(f"{page} has no <!-- bench:{name} --> ... <!-- /bench:{name} --> block")
+            new = pattern.sub(lambda m: m.group(1) + make() + "\n" + m.group(2), new)
         if new != text:
-            raise SystemExit("README.md's benchmark tables differ from bench/results (run bench/readme_tables.py)")
-        return
-    with open(README, "w") as fh:
-        fh.write(new)
-    print("README.md tables regenerated from bench/results")
+            stale.append(page)
+            if "--check" not in sys.argv:
+                with open(page, "w") as fh:
+                    fh.write(new)
+    if "--check" in sys.argv and stale:
+        raise SystemExit(f"benchmark tables differ from bench/results in {', '.join(stale)} (run bench/readme_tables.py)")
+    if "--check" not in sys.argv:
+        print("benchmark tables regenerated from bench/results")
 
 
 if __name__ == "__main__":

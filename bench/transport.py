@@ -65,57 +65,12 @@ def run_ours(kind, x, y, a, b, threads):
     return tr.solve(a, b, x, y, metric=metric, threads=threads)
 
 
-def plan_costs(kind, res, x, y):
-    """The cost of every plan entry, recomputed in numpy."""
-    xs, ys = x[res.source], y[res.target]
-    if kind == "sphere":
-        return (2.0 * np.arctan2(np.linalg.norm(xs - ys, axis=1), np.linalg.norm(xs + ys, axis=1))) ** 2
-    return ((xs - ys) ** 2).sum(1)
-
-
-def certify(kind, res, x, y, a, b, chunk=1000):
-    """Independent check (scipy/numpy, not our solver) of the returned certificate.
-
-    Marginals; slackness on every plan entry; the cost recomputed from the plan and the
-    duality gap against it; dual feasibility over all pairs: for |x-y|^2,
-    min_j |x_i - y_j|^2 - v_j >= u_i is a nearest-neighbour query in power distance,
-    answered with scipy's cKDTree over targets lifted by sqrt(max v - v_j); for the sphere,
-    a chunked scan of all pairs. Returns (worst dual violation relative to |c| + |u| + |v|,
-    list of failures)."""
-    from scipy.spatial import cKDTree
-    failures = []
-    row = np.bincount(res.source, weights=res.mass, minlength=len(a))
-    col = np.bincount(res.target, weights=res.mass, minlength=len(b))
-    if not (np.abs(row - a).max() <= 1e-12 and np.abs(col - b).max() <= 1e-12):
-        failures.append("marginals")
-    c_plan = plan_costs(kind, res, x, y)
-    primal = float(res.mass @ c_plan)
-    if abs(primal - res.cost) > 1e-12 * primal:
-        failures.append(f"reported cost {res.cost!r} is not the plan's {primal!r}")
-    if abs(primal - (a @ res.u + b @ res.v)) > 1e-9 * primal:
-        failures.append("duality gap")
-    on = c_plan - res.u[res.source] - res.v[res.target]
-    if not np.all(np.abs(on) <= 1e-9 * (c_plan + np.abs(res.u[res.source]) + np.abs(res.v[res.target]))):
-        failures.append(f"slackness on {int(np.sum(np.abs(on) > 1e-9 * c_plan))} plan entries")
-    worst = 0.0
-    if kind == "sphere":
-        for lo in range(0, len(a), chunk):
-            C = tr.cost_matrix(x[lo:lo + chunk], y, metric="sphere")
-            S = C - res.u[lo:lo + chunk, None] - res.v[None, :]
-            scale = np.abs(C) + np.abs(res.u[lo:lo + chunk, None]) + np.abs(res.v)[None, :] + 1e-300
-            worst = min(worst, float((S / scale).min()))
-    else:
-        top = res.v.max()
-        lifted = np.c_[y, np.sqrt(top - res.v)]
-        _, j = cKDTree(lifted).query(np.c_[x, np.zeros(len(x))], k=1)
-        c = ((x - y[j]) ** 2).sum(1)
-        slack = (c - res.v[j]) - res.u  # min over j of c_ij - v_j - u_i, via the lifted query
-        # The query sums |x - y_j|^2 and max v - v_j: it rounds relative to max |v| too.
-        scale = c + np.abs(res.u) + np.abs(res.v[j]) + np.abs(top) * 1e-3
-        worst = float((slack / scale).min())
-    if worst < -1e-9:
-        failures.append(f"dual infeasible by {worst:.3g} (relative)")
-    return worst, failures
+def certify(kind, res, x, y, a, b):
+    """transport.verify (numpy/scipy, not our solver) over all pairs: (the worst dual
+    violation relative to the problem's scale, negative when every constraint holds with
+    room to spare; the failures it names)."""
+    cert = tr.verify(res, a, b, x, y, metric="sphere" if kind == "sphere" else "sqeuclidean")
+    return -cert.dual_violation, cert.failures
 
 
 def run_pot_dense(kind, x, y, a, b):
@@ -184,7 +139,7 @@ def main():
                 runs = args.repeats if n <= 16000 else 1
                 (res, times), _, mb = measure(lambda: repeat(lambda: run_ours(kind, x, y, a, b, threads), runs))
                 worst, failures = certify(kind, res, x, y, a, b)
-                row[f"ours_{threads}t"] = {**times, "peak_mb": mb, "cost": float(plan_costs(kind, res, x, y) @ res.mass),
+                row[f"ours_{threads}t"] = {**times, "peak_mb": mb, "cost": float(res.cost),
                                            "pivots": res.iterations, "certificate_worst": worst, "failures": failures}
                 broken += [f"{kind} {n} ({threads} thread): {f}" for f in failures]
             row["ours"] = {**row["ours_1t"], "seconds": row["ours_1t"]["min"]}

@@ -109,9 +109,12 @@ def verify(result, a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=N
     row = np.bincount(src, weights=mass, minlength=n)
     col = np.bincount(tgt, weights=mass, minlength=m)
     marginal = float(max(np.abs(row - prob.a).max(), np.abs(col - prob.b).max()) / max(total, 1e-300))
-    # Totals that differ (within solve's mass_rtol) cannot both be met: allow their own gap.
+    # Totals that differ (within solve's mass_rtol) cannot both be met: allow their own gap,
+    # and the rounding of these sums themselves (bincount adds a row's entries in turn: a
+    # source giving to 100k targets rounds ~1e-11 of its mass).
     gap_of_totals = abs(total - float(prob.b.sum())) / max(total, 1e-300)
-    if marginal > 1e-12 + gap_of_totals:
+    longest = max(np.bincount(src, minlength=n).max(initial=0), np.bincount(tgt, minlength=m).max(initial=0))
+    if marginal > 1e-12 + gap_of_totals + 2 * np.finfo(float).eps * longest:
         failures.append(f"marginals off by {marginal:.3g}")
     if (mass < 0).any():
         failures.append("negative plan mass")

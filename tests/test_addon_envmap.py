@@ -7,7 +7,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from conftest import blender_pixels, fill_list  # noqa: E402
+from helpers import blender_pixels, fill_list  # noqa: E402
 from displacement_interpolation.addon import scene_data  # noqa: E402
 from displacement_interpolation.core import envmap as em  # noqa: E402
 

@@ -5,7 +5,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from conftest import blender_pixels  # noqa: E402
+from helpers import blender_pixels  # noqa: E402
 from displacement_interpolation.core import envmap as em  # noqa: E402
 
 

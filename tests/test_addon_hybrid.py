@@ -7,7 +7,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from conftest import blender_pixels, fill_list  # noqa: E402
+from helpers import blender_pixels, fill_list, render_pixels  # noqa: E402
 from displacement_interpolation.addon import scene_data  # noqa: E402
 from displacement_interpolation.core import envmap as em  # noqa: E402
 
@@ -93,13 +93,7 @@ def _scene_for_render():
 
 
 def _render(scene, path):
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    img = bpy.data.images.load(path)
-    px = np.empty(img.size[0] * img.size[1] * 4, np.float32)
-    img.pixels.foreach_get(px)
-    bpy.data.images.remove(img)
-    return px.reshape(-1, 4)
+    return render_pixels(scene, path).reshape(-1, 4)
 
 
 def test_lamps_render_like_the_map(tmp_path):

@@ -8,7 +8,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from conftest import fill_list  # noqa: E402
+from helpers import fill_list  # noqa: E402
 from displacement_interpolation.addon import jobs, panels  # noqa: E402
 
 WORLD = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
@@ -67,9 +67,14 @@ class Layout:
 
 
 def draw(panel_cls):
+    """A panel and its settings sub-panel (bl_parent_id), drawn in order into one log."""
     log = []
-    panel = SimpleNamespace(layout=Layout(log))
-    panel_cls.draw(panel, SimpleNamespace(scene=bpy.context.scene))
+    children = [c for c in panels.CLASSES if getattr(c, "bl_parent_id", None) == panel_cls.__name__]
+    for cls in (panel_cls, *children):
+        panel = SimpleNamespace(layout=Layout(log))
+        panel.split_layout = lambda panel=panel, cls=cls: cls.split_layout(panel)
+        assert cls.poll(SimpleNamespace(scene=bpy.context.scene))
+        cls.draw(panel, SimpleNamespace(scene=bpy.context.scene))
     return log
 
 
@@ -94,6 +99,7 @@ def test_envmap_panel_with_an_empty_list(panel):
     ids = [o[0] for o in ops]
     assert ids == ["di.list_add", "di.list_remove", "di.list_move", "di.list_move", "di.list_distribute",
                    "di.envmap_to_lights", "di.animate_envmaps"]
+    assert all(c.bl_category == "Displacement" for c in panels.CLASSES if c.bl_space_type == "VIEW_3D")
     assert all(o[1].get("target") == "MAPS" for o in ops[:5])
     assert [o[1].get("direction") for o in ops[2:4]] == ["UP", "DOWN"]
     to_lights = ops[5]

@@ -5,7 +5,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import displacement_interpolation as di  # noqa: E402
-from conftest import fill_list  # noqa: E402
+from helpers import fill_list, render_pixels  # noqa: E402
 from displacement_interpolation.addon import scene_data  # noqa: E402
 
 
@@ -79,12 +79,7 @@ def test_rendered_frame_shows_dots(images, tmp_path):
     scene.render.engine = "CYCLES"
     scene.cycles.samples = 4
     scene.render.resolution_x = scene.render.resolution_y = 64
-    scene.render.filepath = str(tmp_path / "f.png")
-    bpy.ops.render.render(write_still=True)
-    img = bpy.data.images.load(str(tmp_path / "f.png"))
-    px = np.empty(64 * 64 * 4, np.float32)
-    img.pixels.foreach_get(px)
-    grey = px.reshape(64, 64, 4)[..., :3].mean(-1)
+    grey = render_pixels(scene, tmp_path / "f.png")[::-1, :, :3].mean(-1)  # rows bottom-up, as before
     # Dark dots on a bright background, only inside the disc.
     assert grey.max() > 0.9 and grey.min() < 0.6
     centre, corner = grey[24:40, 24:40].mean(), grey[:8, :8].mean()

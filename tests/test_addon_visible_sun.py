@@ -11,7 +11,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import sky_bake  # noqa: E402  (example_scenes/, on the path from conftest)
-from conftest import blender_pixels, fill_list  # noqa: E402
+from helpers import blender_pixels, fill_list, render_pixels  # noqa: E402
 from displacement_interpolation.addon import scene_data  # noqa: E402
 from displacement_interpolation.core import envmap as em  # noqa: E402
 from displacement_interpolation.core.manifold import Sphere  # noqa: E402
@@ -95,10 +95,7 @@ def equirect_render(path, frame, size, samples=16):
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.view_settings.view_transform = "Standard"
     scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.frame_set(frame)
-    scene.render.filepath = str(path)
-    bpy.ops.render.render(write_still=True)
-    return blender_pixels(scene.render.filepath)
+    return render_pixels(scene, path, frame)[..., :3]
 
 
 def render_world(tmp_path, frame, name):

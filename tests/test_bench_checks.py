@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 
-from conftest import ROOT
+from helpers import ROOT
 from displacement_interpolation.core import transport as tr
 
 sys.path.insert(0, os.path.join(ROOT, "bench"))

@@ -4,7 +4,7 @@ import os
 import numpy as np
 import pytest
 
-from conftest import bundled_world_maps
+from helpers import bundled_world_maps
 from displacement_interpolation.core import envmap as em
 from displacement_interpolation.core.manifold import Sphere
 
@@ -335,3 +335,34 @@ def test_moving_sky_conserves_energy_per_channel_and_moves_a_bump_on_the_great_c
     mid = motion.at(0.5, h, 2 * h) @ em.LUMA
     ends = [mid[np.unravel_index(np.argmax(d @ dirs.reshape(-1, 3).T), mid.shape)] for d in (p0[None], p1[None])]
     assert max(ends) < 0.5 * mid.max()
+
+
+def test_moving_sky_through_three_keys_meets_at_each_key():
+    """A sequence of three skies: one SkyMotion per segment, the layer zero at every key (each
+    key is its map exactly), and no jump there: the layers either side of the middle key are
+    small next to the segment's largest."""
+    h = 32
+    dirs = em.pixel_directions(h, 2 * h)
+
+    def sky(d):
+        ang = np.degrees(np.arccos(np.clip(dirs @ d, -1, 1)))
+        return (0.3 + 20 * np.exp(-0.5 * (ang / 12.0) ** 2))[..., None] * np.ones(3)
+
+    skies = [sky(from_az_el(az, 25)) for az in (0, 60, 120)]
+    frames = [1, 9, 17]
+    layers = dict(em.motion_frames(skies, frames, rows=32, bands=1))
+    assert sorted(layers) == list(range(1, 18))
+    for key in frames:
+        assert not layers[key].any()
+
+    def world(f):  # what the shader shows: the keys cross-faded plus the layer
+        k = 0 if f < 9 else 1
+        s = (f - frames[k]) / 8
+        return np.maximum((1 - s) * skies[k] + s * skies[k + 1] + layers[f], 0.0)
+
+    def step(f, g):
+        return float(em.map_energy(np.abs(world(g) - world(f))).sum())
+
+    before, after, whole = step(8, 9), step(9, 10), step(1, 17)
+    assert 0.33 < before / after < 3.0  # the sky moves on through the key at its pace: no jump
+    assert max(before, after) < 0.5 * whole

@@ -9,7 +9,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from conftest import ROOT  # noqa: E402
+from helpers import ROOT  # noqa: E402
 
 
 def movie_frames(path):

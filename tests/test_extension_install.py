@@ -17,7 +17,7 @@ import pytest
 pytest.importorskip("bpy")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-from conftest import PLATFORMS  # noqa: E402
+from helpers import PLATFORMS  # noqa: E402
 
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 from only_bpy import clean_environment, only_bpy_environment  # noqa: E402

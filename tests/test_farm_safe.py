@@ -14,6 +14,8 @@ import pytest
 
 pytest.importorskip("bpy")
 
+from helpers import blender_pixels  # noqa: E402
+
 SCENES = ("lamps", "hybrid", "stipples", "moving_sky")
 
 BUILD = textwrap.dedent(r"""
@@ -127,16 +129,6 @@ RENDER = textwrap.dedent(r"""
 """) % {"scenes": SCENES}
 
 
-def pixels(path):
-    import bpy
-
-    img = bpy.data.images.load(path)
-    px = np.empty(img.size[0] * img.size[1] * 4, np.float32)
-    img.pixels.foreach_get(px)
-    bpy.data.images.remove(img)
-    return px
-
-
 def test_saved_scenes_render_identically_without_the_addon(tmp_path):
     for code in (BUILD, RENDER):
         script = tmp_path / "s.py"
@@ -145,6 +137,7 @@ def test_saved_scenes_render_identically_without_the_addon(tmp_path):
                               timeout=900, cwd=str(tmp_path))
         assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     for kind in SCENES:
-        a, b = pixels(str(tmp_path / f"{kind}_with_addon.png")), pixels(str(tmp_path / f"{kind}_farm.png"))
+        a = blender_pixels(str(tmp_path / f"{kind}_with_addon.png"))
+        b = blender_pixels(str(tmp_path / f"{kind}_farm.png"))
         assert a.std() > 0.01, f"{kind}: a real picture, not a blank frame"
         assert np.array_equal(a, b), kind

@@ -7,7 +7,7 @@ import os
 import re
 import subprocess
 
-from conftest import ROOT, zig
+from helpers import ROOT, zig
 
 
 def test_node_bounds_never_exceed_a_key_and_planes_are_tighter_on_smooth_heights(tmp_path):

@@ -9,7 +9,7 @@ import ctypes
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from conftest import FUZZ_EXAMPLES
+from helpers import FUZZ_EXAMPLES
 from displacement_interpolation.core import _native
 
 LIB = _native.library()

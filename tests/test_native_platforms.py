@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, shipped_library, zig
+from helpers import ROOT, shipped_library, zig
 from displacement_interpolation.core import transport as tr
 
 BINDING = open(os.path.join(ROOT, "core", "_native.py")).read()

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 
 TEST_DEPS = ["pytest", "hypothesis", "POT", "numpy", "scipy", "OpenEXR"]
 

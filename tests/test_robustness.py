@@ -16,7 +16,7 @@ import numpy as np
 import ot
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 from displacement_interpolation.core import _native, envmap as em, errors, stipple
 from displacement_interpolation.core import transport as tr
 from displacement_interpolation.core.interpolate import DisplacementInterpolation

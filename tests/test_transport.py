@@ -8,7 +8,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from displacement_interpolation.core import transport as tr
-from conftest import check_certificate, random_masses
+from helpers import certified, random_masses
 
 
 def unit_vectors(rng, n, d=3):
@@ -57,7 +57,7 @@ def test_random_problems_match_pot_and_certify(block):
     for k in range(block * 50, block * 50 + 50):
         a, b, kwargs, C = random_problem(rng, k)
         res = tr.solve(a, b, **kwargs)
-        check_certificate(res, C, a, b)
+        certified(res, a, b, cost=C)
         ref = ot.emd2(a, b, C, numItermax=10**8)
         assert res.cost == pytest.approx(ref, rel=1e-9, abs=1e-15), (k, kwargs.get("metric"))
 
@@ -82,7 +82,7 @@ def test_wide_dynamic_range_dense_costs(rng):
         C = 10.0 ** rng.uniform(-6, 6, size=(n, n))
         ones = np.full(n, 1.0 / n)
         res = tr.solve(ones, ones, cost=C)
-        check_certificate(res, C, ones, ones)
+        certified(res, ones, ones, cost=C)
         rows, cols = linear_sum_assignment(C)
         assert res.cost == pytest.approx(C[rows, cols].sum() / n, rel=1e-9)
         # POT never beats a certified optimum.
@@ -95,10 +95,10 @@ def test_single_source_and_single_target(rng):
     x, y = rng.random((1, 2)), rng.random((7, 2))
     res = tr.solve([1.0], b, x, y)
     C = tr.cost_matrix(x, y)
-    check_certificate(res, C, [1.0], b)
+    certified(res, [1.0], b, cost=C)
     assert res.cost == pytest.approx(float(C[0] @ b), rel=1e-12)
     res = tr.solve(b, [1.0], y, x)
-    check_certificate(res, C.T, b, [1.0])
+    certified(res, b, [1.0], cost=C.T)
 
 
 def test_all_mass_on_one_point_and_zero_masses(rng):
@@ -111,7 +111,7 @@ def test_all_mass_on_one_point_and_zero_masses(rng):
     b *= 2.5 / b.sum()
     res = tr.solve(a, b, x, y)
     C = tr.cost_matrix(x, y)
-    check_certificate(res, C, a, b)
+    certified(res, a, b, cost=C)
     assert set(res.source.tolist()) == {7}
     assert res.cost == pytest.approx(float(C[7] @ b), rel=1e-12)
 
@@ -224,7 +224,7 @@ def test_path_like_optimal_tree_on_a_line(rng):
     res = tr.solve(a, b, x[:, None], y[:, None])
     assert res.warm_started
     assert res.cost == pytest.approx(monotone_coupling_cost(x, a, y, b), rel=1e-10)
-    check_certificate(res, (x[:, None] - y[None, :]) ** 2, a, b)
+    certified(res, a, b, cost=(x[:, None] - y[None, :]) ** 2)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -243,4 +243,4 @@ def test_pricing_with_planes_under_the_potentials_stays_exact(dim, offset, rng):
     assert res.warm_started
     C = ((x[:, None, :] - y[None, :, :]) ** 2).sum(-1)
     assert res.cost == pytest.approx(ot.emd2(a, b, C, numItermax=10**7), rel=1e-9)
-    check_certificate(res, C, a, b)
+    certified(res, a, b, cost=C)

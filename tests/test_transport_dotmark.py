@@ -9,34 +9,38 @@ import numpy as np
 import ot
 import pytest
 
-from conftest import ROOT, random_masses
+from helpers import ROOT, certified, random_masses
 from displacement_interpolation.core import transport as tr
-from test_transport_scale import chunked_certificate
 
 sys.path.insert(0, os.path.join(ROOT, "bench"))
 import dotmark  # noqa: E402
 
 
-@pytest.mark.parametrize("size", [32, 64])
 @pytest.mark.parametrize("kind", dotmark.CLASSES)
-def test_dotmark_classes_match_pot(kind, size):
-    pts, a, b = dotmark.problem(kind, size)
+def test_dotmark_classes_match_pot(kind):
+    pts, a, b = dotmark.problem(kind, 32)
     res = tr.solve(a, b, pts, pts)
     pot = ot.emd2(a, b, ot.dist(pts, pts), numItermax=10**9)
-    assert abs(res.cost - pot) <= 1e-9 * pot, (kind, size, res.cost, pot)
-    if size == 64:
-        # 4096 bins: the multiscale start is used when enough of them carry mass
-        on = min(np.count_nonzero(a), np.count_nonzero(b))
-        assert res.warm_started == (on >= tr.MULTISCALE_MIN)
-        if (a == 0).any() or (b == 0).any():
-            chunked_certificate(res, pts, pts, a, b)
+    assert abs(res.cost - pot) <= 1e-9 * pot, (kind, res.cost, pot)
+
+
+@pytest.mark.parametrize("kind", dotmark.CLASSES)
+def test_dotmark_classes_certified_at_64(kind):
+    # 4096 bins a side, where POT's dense solve is most of a minute per class: the
+    # certificate over all pairs is the oracle here (POT checks the 32^2 pairs above, and
+    # bench/dotmark.py races it at 64^2).
+    pts, a, b = dotmark.problem(kind, 64)
+    res = tr.solve(a, b, pts, pts)
+    on = min(np.count_nonzero(a), np.count_nonzero(b))
+    assert res.warm_started == (on >= tr.MULTISCALE_MIN)  # the multiscale start where enough bins carry mass
+    certified(res, a, b, pts, pts)
 
 
 def test_shapes_have_many_zero_bins_and_certify():
     pts, a, b = dotmark.problem("Shapes", 64)
     assert (a == 0).mean() > 0.5 and (b == 0).mean() > 0.5
     res = tr.solve(a, b, pts, pts)
-    chunked_certificate(res, pts, pts, a, b)
+    certified(res, a, b, pts, pts)
 
 
 def test_20k_random_masses_certified(rng):
@@ -44,7 +48,7 @@ def test_20k_random_masses_certified(rng):
     x, y, a, b = random_masses(rng, n, n, 0.01)
     res = tr.solve(a, b, x, y)
     assert res.warm_started
-    chunked_certificate(res, x, y, a, b)
+    certified(res, a, b, x, y)
 
 
 @pytest.mark.parametrize("seed", [1, 2])
@@ -56,7 +60,7 @@ def test_long_tails_certified(seed):
     pts, a, b = dotmark.problem("CauchyDensity", 128, seed)
     res = tr.solve(a, b, pts, pts)
     assert res.rounds >= 8
-    chunked_certificate(res, pts, pts, a, b, rtol=1e-12)
+    certified(res, a, b, pts, pts, rtol=1e-12)
 
 
 @pytest.mark.parametrize("metric", ["torus", "sphere", "euclidean"])
@@ -77,6 +81,6 @@ def test_late_passes_on_every_geometry_certified(metric):
         kw["p"] = 1.0
     res = tr.solve(a, b, pts, pts, **kw)
     assert res.rounds >= 3  # two light passes at least (how many depends on the pivots' path)
-    chunked_certificate(res, pts, pts, a, b, rtol=1e-12, **kw)
+    certified(res, a, b, pts, pts, rtol=1e-12, **kw)
     pot = ot.emd2(a, b, tr.cost_matrix(pts, pts, **kw), numItermax=10**9)
     assert abs(res.cost - pot) <= 1e-9 * pot

@@ -3,7 +3,7 @@ import numpy as np
 import ot
 from hypothesis import given, settings, strategies as st
 
-from conftest import FUZZ_EXAMPLES, check_certificate
+from helpers import FUZZ_EXAMPLES, certified
 from displacement_interpolation.core import transport as tr
 
 
@@ -29,7 +29,7 @@ def problems(draw):
 def test_fuzz_against_pot(problem):
     a, b, C = problem
     res = tr.solve(a, b, cost=C)
-    check_certificate(res, C, a, b)
+    certified(res, a, b, cost=C)
     # POT's absolute float tolerances break down on tiny or huge costs (it returned 0.75 * c
     # where 0.5 * c is optimal on a 2x2 case with c ~ 1e-37); there the certificate decides.
     if 1e-3 <= np.abs(C).max() <= 1e6:

@@ -1,65 +1,14 @@
 """Exact transport at scale: k-d tree pricing must still give certified optima.
 
-The certificate is checked here independently of the solver, in numpy, over all n*m pairs
-in row chunks (never a full n x m matrix in memory).
+The certificate is checked by transport.verify, independently of the solver, over all n*m
+pairs in row chunks (never a full n x m matrix in memory).
 """
 import numpy as np
 import ot
 import pytest
 
-from conftest import random_masses
+from helpers import certified, random_masses
 from displacement_interpolation.core import _native, transport as tr
-
-
-def pair_costs(x, y, metric="sqeuclidean", p=2, periods=None):
-    """c(x_k, y_k) for each row k, in numpy."""
-    if metric == "sqeuclidean":
-        return ((x - y) ** 2).sum(1)
-    if metric == "euclidean":
-        return np.linalg.norm(x - y, axis=1) ** p
-    if metric == "sphere":
-        return (2.0 * np.arctan2(np.linalg.norm(x - y, axis=1), np.linalg.norm(x + y, axis=1))) ** p
-    d = np.abs(x - y) % periods
-    return np.linalg.norm(np.minimum(d, periods - d), axis=1) ** p
-
-
-def chunked_certificate(res, x, y, a, b, metric="sqeuclidean", rtol=1e-9, chunk=400, **kw):
-    """Primal feasibility, dual feasibility over all pairs, slackness and zero gap."""
-    n, m = len(a), len(b)
-    total = a.sum()
-    assert res.status == "optimal"
-    assert len(res.source) <= n + m - 1
-    row = np.bincount(res.source, weights=res.mass, minlength=n)
-    col = np.bincount(res.target, weights=res.mass, minlength=m)
-    assert np.abs(row - a).max() <= 1e-12 * total
-    assert np.abs(col - b).max() <= 1e-12 * total
-    worst = np.inf
-    yy = (y ** 2).sum(1)
-    for lo in range(0, n, chunk):
-        hi = min(n, lo + chunk)
-        scale = np.abs(res.u[lo:hi, None]) + np.abs(res.v[None, :])
-        if metric == "sqeuclidean":
-            # Expanded with BLAS: its rounding is relative to the expanded terms |x|^2 + |y|^2.
-            expanded = (x[lo:hi] ** 2).sum(1)[:, None] + yy[None, :]
-            C = np.maximum(expanded - 2.0 * x[lo:hi] @ y.T, 0.0)
-            scale = scale + expanded
-        else:
-            C = tr.cost_matrix(x[lo:hi], y, metric=metric, **kw)
-        scale = scale + np.abs(C)
-        slack = (C - res.u[lo:hi, None] - res.v[None, :]) / scale
-        worst = min(worst, float(slack.min()))
-    assert worst >= -rtol, f"dual infeasible: scaled slack {worst:.3g}"
-    # Complementary slackness on every plan entry, and the cost recomputed from the plan
-    # (not the solver's own figure) equal to the dual objective.
-    i, j = res.source, res.target
-    c_plan = pair_costs(x[i], y[j], metric, **kw)
-    s_plan = c_plan - res.u[i] - res.v[j]
-    assert np.all(np.abs(s_plan) <= rtol * (np.abs(c_plan) + np.abs(res.u[i]) + np.abs(res.v[j]))), \
-        f"slackness fails on {int(np.sum(np.abs(s_plan) > rtol * np.abs(c_plan)))} of {len(i)} plan entries"
-    primal = float(np.sum(res.mass * c_plan))
-    assert abs(primal - res.cost) <= 1e-12 * abs(primal)
-    dual = float(a @ res.u + b @ res.v)
-    assert abs(primal - dual) <= 1e-9 * abs(primal) + 1e-300, f"duality gap {primal - dual}"
 
 
 def test_20k_uniform_assignment_certified(rng):
@@ -67,7 +16,7 @@ def test_20k_uniform_assignment_certified(rng):
     x, y = rng.random((n, 2)), rng.random((n, 2))
     a = np.full(n, 1.0 / n)
     res = tr.solve(a, a, x, y)
-    chunked_certificate(res, x, y, a, a)
+    certified(res, a, a, x, y)
     # An assignment: every source goes whole to one target.
     assert len(res.source) == n and np.unique(res.target).size == n
 
@@ -80,14 +29,14 @@ def test_20k_two_different_shapes_certified(rng):
     y = np.r_[rng.normal(size=(n // 2, 2)) * 0.2 + [-1.5, 0.3], rng.normal(size=(n - n // 2, 2)) * 0.3 + [1.2, -0.4]]
     a = np.full(n, 1.0 / n)
     res = tr.solve(a, a, x, y)
-    chunked_certificate(res, x, y, a, a)
+    certified(res, a, a, x, y)
 
 
 def test_random_masses_match_pot_and_certify(rng):
     n, m = 3000, 3700
     x, y, a, b = random_masses(rng, n, m, 0.01)
     res = tr.solve(a, b, x, y)
-    chunked_certificate(res, x, y, a, b)
+    certified(res, a, b, x, y)
     pot = ot.emd2(a, b, ot.dist(x, y), numItermax=10**8)
     assert abs(res.cost - pot) <= 1e-9 * pot
 
@@ -118,7 +67,7 @@ def test_adversarial_structure(case, rng):
         x[:, 1] = 0.0
         y[:, 1] = 0.0
     res = tr.solve(a, b, x, y)
-    chunked_certificate(res, x, y, a, b)
+    certified(res, a, b, x, y)
     pot = ot.emd2(a, b, ot.dist(x, y), numItermax=10**8)
     assert abs(res.cost - pot) <= 1e-9 * max(pot, 1e-300)
 
@@ -131,7 +80,7 @@ def test_sphere_5k_certified(rng):
     y /= np.linalg.norm(y, axis=1, keepdims=True)
     a = np.full(n, 1.0 / n)
     res = tr.solve(a, a, x, y, metric="sphere")
-    chunked_certificate(res, x, y, a, a, metric="sphere")
+    certified(res, a, a, x, y, metric="sphere")
 
 
 @pytest.mark.parametrize("p", [1.0, 1.5, 2.0])
@@ -144,7 +93,7 @@ def test_torus_with_unwrapped_coordinates(p, rng):
     a, b = rng.random(n) + 0.1, rng.random(m) + 0.1
     a, b = a / a.sum(), b / b.sum()
     res = tr.solve(a, b, x, y, metric="torus", periods=periods, p=p)
-    chunked_certificate(res, x, y, a, b, metric="torus", periods=periods, p=p)
+    certified(res, a, b, x, y, metric="torus", periods=periods, p=p)
     C = tr.cost_matrix(x, y, metric="torus", periods=periods, p=p)
     pot = ot.emd2(a, b, C, numItermax=10**8)
     assert abs(res.cost - pot) <= 1e-9 * pot
@@ -156,7 +105,7 @@ def test_euclidean_power_tree_pricing(p, rng):
     x, y = rng.random((n, 3)), rng.random((n, 3)) * [2.0, 1.0, 0.5]
     a = np.full(n, 1.0 / n)
     res = tr.solve(a, a, x, y, metric="euclidean", p=p)
-    chunked_certificate(res, x, y, a, a, metric="euclidean", p=p)
+    certified(res, a, a, x, y, metric="euclidean", p=p)
     pot = ot.emd2(a, a, tr.cost_matrix(x, y, metric="euclidean", p=p), numItermax=10**8)
     assert abs(res.cost - pot) <= 1e-9 * pot
 
@@ -171,7 +120,7 @@ def test_multiscale_start_is_used_and_cuts_pivots(rng):
     assert warm.warm_started and not cold.warm_started
     assert warm.cost == pytest.approx(cold.cost, rel=1e-12)
     assert warm.iterations < 0.5 * cold.iterations, (warm.iterations, cold.iterations)
-    chunked_certificate(warm, x, y, a, b)
+    certified(warm, a, b, x, y)
 
 
 def _median_split_cells(pts, size):
@@ -285,7 +234,7 @@ def test_warm_start_from_the_optimum_needs_no_pivot_and_any_support_is_safe(rng)
     src, tgt, mass = np.r_[opt.source, 0, 1, 0, 1], np.r_[opt.target, 0, 0, 1, 1], np.r_[opt.mass, [1e-3] * 4]
     odd = tr.solve(a, b, x, y, warm=(src, tgt, mass))
     assert odd.cost == pytest.approx(opt.cost, rel=1e-12)
-    chunked_certificate(odd, x, y, a, b)
+    certified(odd, a, b, x, y)
     scrambled = tr.solve(a, b, x, y, warm=(opt.source, rng.permutation(opt.target), opt.mass))
     assert scrambled.cost == pytest.approx(opt.cost, rel=1e-12)
     with pytest.raises(tr.TransportInputError, match="warm start arcs"):
