@@ -11,8 +11,8 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty, FloatProperty, StringProperty
 
-from ..core import defaults, envmap, stipple
-from ..core.errors import EnvmapError, InputError, StippleError
+from ..core import colour, defaults, envmap, stipple
+from ..core.errors import ColourError, EnvmapError, InputError, StippleError
 from ..core.progress import Budget
 from . import jobs, prefs, props, scene_data, stipples, sun_lamps
 
@@ -367,6 +367,156 @@ class DI_OT_animate_stipple_warp(LoadingOperator, bpy.types.Operator):
         return f"{self.count} stipples warp over frames {frames[0]}-{frames[-1]} in '{coll.name}'"
 
 
+def _srgb_to_linear(c):
+    return np.where(c <= 0.04045, c / 12.92, ((np.maximum(c, 0) + 0.055) / 1.055) ** 2.4)
+
+
+def _linear_to_srgb(c):
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.maximum(c, 0) ** (1 / 2.4) - 0.055)
+
+
+def _image_pixels(img, role):
+    """(float RGBA pixels top row first, their encoding: 'linear' or 'srgb') of an image
+    datablock, or a ColourError naming the image."""
+    if img.source not in ("FILE", "GENERATED"):
+        raise ColourError(f"{role} image '{img.name}' is a {img.source.lower()}; use a single image")
+    w, h = img.size
+    if w == 0 or h == 0:
+        raise ColourError(f"{role} image '{img.name}' has no pixels (missing or unreadable file?)")
+    buf = np.empty(w * h * 4, np.float32)
+    img.pixels.foreach_get(buf)
+    px = buf.reshape(h, w, 4)[::-1]
+    if img.is_float or scene_data.reads_linear(img):
+        encoding = "linear"  # Blender holds float images scene-linear
+    elif img.colorspace_settings.name == "sRGB":
+        encoding = "srgb"
+    else:
+        raise ColourError(f"{role} image '{img.name}' is in colour space '{img.colorspace_settings.name}'; "
+                          "colour transfer reads sRGB and linear images")
+    return np.ascontiguousarray(px), encoding
+
+
+class DI_OT_transfer_colours(jobs.JobOperator, bpy.types.Operator):
+    """Give the source image the colour distribution of the reference image by optimal
+    transport between their colour clusters (a new image; the two are never changed),
+    at any factor between them, or as an image sequence over a frame range"""
+    bl_idname = "di.transfer_colours"
+    bl_label = "Transfer Colours"
+    bl_options = {"REGISTER", "UNDO"}
+
+    source: StringProperty(name="Source", description="Name of the image whose colours move (default: the panel's, "
+                                                      "else the image the Image Editor shows)")
+    reference: StringProperty(name="Reference", description="Name of the image whose colour distribution the "
+                                                            "source takes on (default: the panel's)")
+    factor: props.colour_factor()
+    clusters: props.colour_clusters()
+    sequence: props.colour_sequence()
+    frame_start: props.colour_frame_start()
+    frame_end: props.colour_frame_end()
+
+    def _images(self, context):
+        st = context.scene.di_settings
+        names = {}
+        for role, setting in (("source", "colour_source"), ("reference", "colour_reference")):
+            name = getattr(self, role)
+            if not self.properties.is_property_set(role) or not name:
+                chosen = getattr(st, setting)
+                if chosen is None and role == "source":
+                    space = getattr(context, "space_data", None)
+                    chosen = getattr(space, "image", None) if getattr(space, "type", "") == "IMAGE_EDITOR" else None
+                name = chosen.name if chosen is not None else ""
+            if not name:
+                raise ColourError(f"choose a {role} image (Transfer Colours panel)")
+            if name not in bpy.data.images:
+                raise ColourError(f"no image named '{name}' ({role})")
+            names[role] = bpy.data.images[name]
+        return names["source"], names["reference"]
+
+    def prepare(self, context):
+        _settings_fill(self, context, props.COLOUR_SETTINGS)
+        src_img, ref_img = self._images(context)
+        src, src_enc = _image_pixels(src_img, "source")
+        ref, ref_enc = _image_pixels(ref_img, "reference")
+        if ref_enc != src_enc:  # compare colours in one encoding: the source's
+            ref = ref.copy()
+            ref[..., :3] = _srgb_to_linear(ref[..., :3]) if src_enc == "linear" else _linear_to_srgb(ref[..., :3])
+        self._names = (src_img.name, ref_img.name)
+        self._float = src_img.is_float
+        self._colour_space = src_img.colorspace_settings.name
+        frames = None
+        if self.sequence:
+            if self.frame_end <= self.frame_start:
+                raise ColourError(f"the sequence needs Frame End after Frame Start, got {self.frame_start}-"
+                                  f"{self.frame_end}")
+            if not bpy.data.filepath:
+                raise ColourError("save the .blend first: the sequence's images are written next to it")
+            frames = list(range(self.frame_start, self.frame_end + 1))
+            base = os.path.splitext(bpy.data.filepath)[0]
+            self._folder = f"{base}_di_colours"
+            self._partial = self._folder + ".partial"
+            if os.path.exists(self._partial):
+                shutil.rmtree(self._partial)
+            os.makedirs(self._partial)
+        clusters, factor, limit, is_float = self.clusters, self.factor, prefs.time_limit(context), self._float
+        stem = bpy.path.clean_name(f"{src_img.name}_to_{ref_img.name}")
+        self._stem = stem
+
+        def work(progress, cancel):
+            budget = Budget(progress, cancel, limit, error=ColourError)
+            transfer = colour.ColourTransfer(src, ref, clusters, **budget.forward("colour transfer"))
+            if frames is None:
+                return transfer.at(factor), transfer
+            for k, frame in enumerate(frames):
+                budget.check("writing the colour sequence")
+                budget.report("writing frames", k / len(frames), f"frame {frame}")
+                img = transfer.at(k / (len(frames) - 1))
+                if is_float:
+                    envmap.save_exr(os.path.join(self._partial, f"{stem}_{frame:04d}.exr"), img)
+                else:
+                    colour.save_png(os.path.join(self._partial, f"{stem}_{frame:04d}.png"),
+                                    np.clip(np.rint(img * 255), 0, 255).astype(np.uint8))
+            return None, transfer
+
+        return work
+
+    def discard(self, context):
+        partial = getattr(self, "_partial", None)
+        if partial and os.path.isdir(partial):
+            shutil.rmtree(partial)
+
+    def finish(self, context, result):
+        pixels, transfer = result
+        src_name, ref_name = self._names
+        clusters = f"{len(transfer.source_counts)} x {len(transfer.reference_counts)} colour clusters"
+        if pixels is None:
+            if os.path.isdir(self._folder):
+                shutil.rmtree(self._folder)
+            os.replace(self._partial, self._folder)
+            ext = "exr" if self._float else "png"
+            first = os.path.join(self._folder, f"{self._stem}_{self.frame_start:04d}.{ext}")
+            img = bpy.data.images.load(first)
+            img.source = "SEQUENCE"
+            img.use_fake_user = True
+            scene_data.tag(img, scene_data.ROLE_COLOURS)
+            return (f"'{img.name}': {self.frame_end - self.frame_start + 1} frames ({self.frame_start}-"
+                    f"{self.frame_end}) from {src_name}'s colours to {ref_name}'s in "
+                    f"{bpy.path.relpath(self._folder)} ({clusters})")
+        h, w = pixels.shape[:2]
+        name = f"{src_name} to {ref_name}"
+        img = bpy.data.images.get(name)
+        if img is None or not scene_data.owned(img, scene_data.ROLE_COLOURS) or img.source == "SEQUENCE" \
+                or tuple(img.size) != (w, h) or img.is_float != self._float:
+            img = bpy.data.images.new(name, w, h, alpha=True, float_buffer=self._float)
+            scene_data.tag(img, scene_data.ROLE_COLOURS)
+        if not self._float:
+            img.colorspace_settings.name = self._colour_space
+        img.pixels.foreach_set(np.ascontiguousarray(pixels[::-1], dtype=np.float32).ravel())
+        img.update()
+        img.pack()  # kept in the .blend (a render farm needs no file) ...
+        img.use_fake_user = True  # ... even before a material uses it
+        return f"'{img.name}': {src_name} with {ref_name}'s colours at factor {self.factor:g} ({clusters})"
+
+
 class DI_OT_select_result(bpy.types.Operator):
     """Select the objects an operator of this add-on built (its collection)"""
     bl_idname = "di.select_result"
@@ -399,4 +549,4 @@ class DI_OT_select_result(bpy.types.Operator):
 
 
 CLASSES = [DI_OT_envmap_to_lights, DI_OT_animate_envmaps, DI_OT_image_to_stipples, DI_OT_animate_stipple_warp,
-           DI_OT_select_result]
+           DI_OT_transfer_colours, DI_OT_select_result]

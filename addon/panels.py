@@ -140,5 +140,46 @@ class DI_PT_stipples_view3d_settings(Panel, bpy.types.Panel):
             col.prop(st, name)
 
 
+class ColoursPanel:
+    """Transfer Colours: the two images, the settings, the button."""
+    bl_label = "Transfer Colours"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        st = context.scene.di_settings
+        jobs.draw_progress(self.layout)
+        col = self.split_layout()
+        col.prop(st, "colour_source")
+        col.prop(st, "colour_reference")
+        col.prop(st, "colour_clusters")
+        col.prop(st, "colour_sequence")
+        if st.colour_sequence:
+            sub = col.column(align=True)
+            sub.prop(st, "colour_frame_start", text="Frame Start")
+            sub.prop(st, "colour_frame_end", text="End")
+        else:
+            col.prop(st, "colour_factor")
+        self.layout.operator("di.transfer_colours", icon="COLOR")
+        draw_owned_images(self.layout, "Colour transfers")
+
+
+def draw_owned_images(layout, label):
+    """The images Transfer Colours made (newest last)."""
+    made = [img for img in bpy.data.images if scene_data.owned(img, scene_data.ROLE_COLOURS)]
+    if made:
+        box = layout.box()
+        box.label(text=f"{label}: {len(made)}", icon="IMAGE_DATA")
+        for img in made[-3:]:
+            box.label(text=img.name)
+
+
+class DI_PT_colours_view3d(ColoursPanel, Panel, bpy.types.Panel):
+    pass
+
+
+class DI_PT_colours_image(ColoursPanel, Panel, bpy.types.Panel):
+    bl_space_type = "IMAGE_EDITOR"
+
+
 CLASSES = [DI_PT_envmap_view3d, DI_PT_envmap_view3d_settings, DI_PT_envmap_world, DI_PT_envmap_world_settings,
-           DI_PT_stipples_view3d, DI_PT_stipples_view3d_settings]
+           DI_PT_stipples_view3d, DI_PT_stipples_view3d_settings, DI_PT_colours_view3d, DI_PT_colours_image]

@@ -93,10 +93,39 @@ def shape():
     return EnumProperty(name="Shape", default="DOTS", items=STIPPLE_SHAPES, description="What each stipple is drawn as")
 
 
+def colour_factor():
+    return FloatProperty(name="Factor", default=1.0, min=0.0, max=1.0, subtype="FACTOR",
+                         description="How far the source's colours move towards the reference's distribution "
+                                     "(0: the source unchanged, 1: the reference's colour histogram)")
+
+
+def colour_clusters():
+    return IntProperty(name="Clusters", default=defaults.COLOUR_CLUSTERS, min=1, max=65536,
+                       description="Colour clusters per image; more clusters follow the reference's palette more "
+                                   "closely (the paper used 16,000)")
+
+
+def colour_sequence():
+    return BoolProperty(name="Sequence", default=False,
+                        description="Write an image sequence from the source's colours to the reference's over the "
+                                    "frame range (files next to the saved .blend), loaded as one image sequence a "
+                                    "material or the compositor can play")
+
+
+def colour_frame_start():
+    return IntProperty(name="Frame Start", default=1, description="The sequence's first frame (the source's colours)")
+
+
+def colour_frame_end():
+    return IntProperty(name="Frame End", default=48, description="The sequence's last frame (the reference's colours)")
+
+
 # Operator property -> the scene setting it defaults to (the operators' names are the
 # scripting API: count=, mode= ...).
 LIGHT_SETTINGS = {"count": "light_count", "mode": "light_mode", "set_world": "set_world", "hybrid": "hybrid",
                   "hybrid_solid_angle": "hybrid_solid_angle", "visible_sky": "visible_sky"}
+COLOUR_SETTINGS = {"factor": "colour_factor", "clusters": "colour_clusters", "sequence": "colour_sequence",
+                   "frame_start": "colour_frame_start", "frame_end": "colour_frame_end"}
 STIPPLE_SETTINGS = {"count": "stipple_count", "iterations": "stipple_iterations", "seed": "seed",
                     "size_variation": "size_variation", "shape": "shape"}
 
@@ -124,6 +153,15 @@ class DI_Settings(bpy.types.PropertyGroup):
     seed: seed()
     size_variation: size_variation()
     shape: shape()
+    colour_source: PointerProperty(type=bpy.types.Image, name="Source",
+                                   description="The image whose colours move (it is never changed)")
+    colour_reference: PointerProperty(type=bpy.types.Image, name="Reference",
+                                      description="The image whose colour distribution the source takes on")
+    colour_factor: colour_factor()
+    colour_clusters: colour_clusters()
+    colour_sequence: colour_sequence()
+    colour_frame_start: colour_frame_start()
+    colour_frame_end: colour_frame_end()
 
 
 # Which list of the settings a list operator works on.

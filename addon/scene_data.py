@@ -19,6 +19,7 @@ ROLE_RESIDUAL = "residual"          # ... and its residual images (hybrid lighti
 ROLE_STIPPLES = "stipples"          # Image to Stipples
 ROLE_WARP = "stipple_warp"          # Animate Stipple Warp
 ROLE_SHARED = "shared"              # node group and material both stipple operators use
+ROLE_COLOURS = "colour_transfer"    # Transfer Colours (its images)
 
 ROLE_LABELS = {ROLE_MAP_LIGHTS: "Map Lights", ROLE_LAMPS: "Animated Lamps", ROLE_STIPPLES: "Stipples",
                ROLE_WARP: "Stipple Warp"}

@@ -15,3 +15,6 @@ SUN_SOURCE_DEG = 10.0
 # Stipples per image and Lloyd iterations of weighted Voronoi stippling.
 STIPPLE_COUNT = 4000
 LLOYD_ITERATIONS = 30
+# Colour clusters per image for colour transfer: the paper's 16,000 (a transportation
+# simplex stopped near 3,000 and left visible quantisation).
+COLOUR_CLUSTERS = 16000

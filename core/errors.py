@@ -3,7 +3,7 @@ subclasses) to the user; anything else is a bug and shows a traceback.
 
     DisplacementError
     ├── InputError (also a ValueError): an argument, file or value cannot be used
-    │   ├── TransportInputError, EnvmapError, StippleError, InterpolationError
+    │   ├── TransportInputError, EnvmapError, StippleError, InterpolationError, ColourError
     ├── LimitReached: a time or iteration limit ended the work before its result
     │   └── SolverLimitReached (also a SolverError)
     ├── SolverError (also a RuntimeError): the solver stopped before the optimum
@@ -40,6 +40,10 @@ class StippleError(InputError):
 
 class InterpolationError(InputError):
     """Bad samples, values or parameters for displacement interpolation."""
+
+
+class ColourError(InputError):
+    """An image or setting colour transfer cannot use; the message names it."""
 
 
 class LimitReached(DisplacementError):

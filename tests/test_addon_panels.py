@@ -161,6 +161,27 @@ def test_stipple_panel(tmp_path):
     assert stipples[1]["filepath"] == "/images/b.png" and stipples[2] is True
 
 
+@pytest.mark.parametrize("panel", [panels.DI_PT_colours_view3d, panels.DI_PT_colours_image])
+def test_colour_panel_shows_the_images_the_settings_and_the_button(panel):
+    st = bpy.context.scene.di_settings
+    st.colour_sequence = False
+    log = draw(panel)
+    assert props(log) == ["colour_source", "colour_reference", "colour_clusters", "colour_sequence", "colour_factor"]
+    assert [o[0] for o in operators(log)] == ["di.transfer_colours"]
+    assert operators(log)[0][1] == {}  # the button runs on the panel's values
+    st.colour_sequence = True
+    assert props(draw(panel))[-2:] == ["colour_frame_start", "colour_frame_end"]
+    st.colour_sequence = False
+    assert panels.DI_PT_colours_image.bl_space_type == "IMAGE_EDITOR"
+    # what the operator made is listed
+    img = bpy.data.images.new("made", 4, 4)
+    from displacement_interpolation.addon import scene_data
+    scene_data.tag(img, scene_data.ROLE_COLOURS)
+    labels = [r["text"] for r in draw(panel) if r["kind"] == "label"]
+    assert "Colour transfers: 1" in labels and "made" in labels
+    bpy.data.images.remove(img)
+
+
 def test_every_operator_that_changes_data_is_one_undo_step():
     """Blender pushes one undo step per operator run with the UNDO flag. The bpy module has
     no undo stack to exercise (ed.undo's poll fails without a window), so the flag is what

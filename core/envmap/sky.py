@@ -289,7 +289,8 @@ def motion_frames(images, frames, *, names=None, progress=None, cancel=None, max
 
 
 def save_exr(path, image):
-    """Write an (H, W, 3) map, top row first, as a float EXR (the OpenEXR package)."""
+    """Write an (H, W, 3) map (or (H, W, 4) with alpha), top row first, as a float EXR (the
+    OpenEXR package)."""
     try:
         import OpenEXR
     except ImportError as exc:
@@ -301,7 +302,7 @@ def save_exr(path, image):
     if not os.path.isdir(folder):
         raise EnvmapError(f"{path}: cannot write the image: the folder {folder} does not exist")
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    channels = {c: np.ascontiguousarray(img[..., k]) for k, c in enumerate("RGB")}
+    channels = {c: np.ascontiguousarray(img[..., k]) for k, c in enumerate("RGBA"[:min(img.shape[2], 4)])}
     try:
         with OpenEXR.File(header, channels) as f:
             f.write(str(path))
