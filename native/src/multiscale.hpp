@@ -1,6 +1,6 @@
 // The multiscale start's two steps over whole levels (core/transport.py drives them): the
 // k-d cells that cluster a level, and the north-west corner rule in every cell at once,
-// which refines a coarse plan to the points (numpy took ~75 ms of a 1 s 128^2 solve for both).
+// which refines a coarse plan to the points (in numpy they were a noticeable share of a solve).
 #pragma once
 
 #include <algorithm>

@@ -1,0 +1,494 @@
+// The certifying pricing pass: a look at all n * m pairs under the current potentials.
+// It refreshes the shortlist the pivots are priced from and counts the sources that still
+// have a violating arc; a pass that finds none certifies the optimum over all pairs, not
+// just over the shortlist.
+//
+// For geometric costs the pass is a branch and bound in a k-d tree over the targets (a
+// lower bound of cost + potential over a box), which skips regions that provably hold no
+// better arc; for dense costs it is a plain scan. Both run on every core. Later passes skip
+// what cannot have changed since the last one, under a carried error bound that keeps them
+// as much a certificate as a full pass (see settle_err_).
+//
+// A pass runs right after the potentials were recomputed exactly (no block offsets, no
+// pivot drift), so `pi` is the potential itself and the noise bound is |c| + |pi_a| + |pi_b|.
+#pragma once
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <utility>
+#include <vector>
+
+#include "kdtree.hpp"
+#include "pricing.hpp"
+#include "solver_support.hpp"
+
+namespace di {
+
+template <class Cost>
+class PricingPass {
+ public:
+  // `tree`, when given, is a k-d tree over the targets' embedded points whose positions are
+  // the target indices; `source_tree` the same over the sources. `guide`: optional target
+  // heights that choose the fixed candidates (a coarse solution's target duals).
+  PricingPass(const Cost& cost, int32_t ns, int32_t mt, const Options& opt, Control* ctl, int threads,
+              KdTree* tree, KdTree* source_tree, std::vector<double> guide)
+      : c_(cost), ns_(ns), mt_(mt), shortlist_option_(opt.shortlist), tolerance_(opt.tolerance), ctl_(ctl),
+        threads_(threads), tree_(tree), source_tree_(source_tree), guide_(std::move(guide)) {}
+
+  // The tree the potentials come from: per node its potential, the magnitude of that
+  // potential, its parent (nodes: sources, targets, then the root).
+  struct TreeView {
+    const double* potential;
+    const double* magnitude;
+    const int32_t* parent;
+  };
+
+  // Refreshes `list` and returns the number of sources with a violating arc (0: optimal
+  // over all pairs), or -1 when cancelled.
+  int64_t run(Shortlist& list, const TreeView& tree) {
+    list_ = &list;
+    pi_ = tree.potential, magnitude_ = tree.magnitude, parent_ = tree.parent;
+    if constexpr (Cost::kPrunable) {
+      if (tree_) return refresh_by_tree();
+    }
+    return refresh_by_scan();
+  }
+  // The sources the last pass found violating, in source order.
+  const std::vector<int32_t>& violators() const { return violators_; }
+  // Violations at few sources (at most 1/64 of them): the tail of a solve, where event
+  // pricing pays.
+  bool few_violators() const { return static_cast<int64_t>(violators_.size()) * 64 <= ns_; }
+  // Whether the last pass rewrote every source's dynamic list (else only the violators').
+  bool rewrote_every_list() const { return rewrote_every_list_; }
+
+  // Each source lists `fixed` candidates (its cheapest targets, chosen in the first pass)
+  // and `dynamic` = 32 more: its arcs of least reduced cost at the last pass that rewrote it.
+  int fixed_count() const { return std::max(1, std::min<int>(shortlist_option_ > 0 ? shortlist_option_ : 16, mt_)); }
+  int dynamic_count() const { return std::max(1, std::min<int>(32, mt_)); }
+
+ private:
+  const Cost& c_;
+  int32_t ns_, mt_, root_ = ns_ + mt_;
+  int shortlist_option_;
+  double tolerance_;
+  Control* ctl_;
+  int threads_;
+  KdTree* tree_;
+  KdTree* source_tree_;
+  std::vector<double> guide_;
+  Shortlist* list_ = nullptr;
+  const double* pi_ = nullptr;
+  const double* magnitude_ = nullptr;
+  const int32_t* parent_ = nullptr;
+  std::vector<int32_t> violators_;
+  bool rewrote_every_list_ = true;
+  // Passes skip what moved together. Since the last pass an arc's reduced cost has changed
+  // by the rise of its target's potential less that of its source, so where no target of
+  // a k-d node rose less than the source, the node's arcs are no worse than then. What "no
+  // worse" needs to certify: settle_err_[i] bounds how far below zero the exact reduced
+  // costs of source i's arcs could be at the last pass (from the least key its search
+  // found, and its rounding; what it skipped then carries its bound on, plus the rounding
+  // of the rises). Nodes are skipped only while that bound stays below the pricing
+  // tolerance, so a skipping pass that finds nothing certifies as a full one.
+  std::vector<double> pass_pi_;         // the potentials at the last pass
+  std::vector<double> least_rise_;      // per k-d node, its targets' least rise since then
+  std::vector<double> settle_err_;      // per source (infinite: it violated, or no pass yet)
+  std::vector<char> settled_;           // per source: unmoved since the last pass, bound small
+  std::vector<int32_t> fallen_;         // the targets whose potentials fell since then
+  std::vector<double> source_heights_;  // -pi_s, for the search from the fallen targets
+
+  bool violates(double r, double c, double mu, double mv) const { return di::violates(r, c, mu, mv, tolerance_); }
+
+  // Returns true on the first pass (the shortlist was just allocated).
+  bool allocate_shortlist() {
+    if (!list_->empty()) return false;
+    list_->allocate(ns_, fixed_count(), dynamic_count());
+    return true;
+  }
+
+  // A plain scan of all n * m pairs, for costs without geometry (a cost matrix).
+  int64_t refresh_by_scan() {
+    const int fixed = fixed_count(), dynamic = dynamic_count(), k = fixed + dynamic;
+    const bool first = allocate_shortlist();
+    rewrote_every_list_ = true;
+    std::atomic<bool> cancelled{false};
+    std::vector<std::vector<int32_t>> bad_sources(threads_);
+    parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
+      const double* piv = pi_ + ns_;
+      const double* magv = magnitude_ + ns_;
+      TopK by_reduced(dynamic), by_cost(first ? fixed : 0);
+      for (int32_t i = lo; i < hi; ++i) {
+        if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
+          cancelled = true;
+          return;
+        }
+        const double pu = pi_[i], mu = magnitude_[i];
+        int32_t violator = -1;
+        double violator_cost = 0.0;
+        by_reduced.clear();
+        by_cost.clear();
+        for (int32_t j = 0; j < mt_; ++j) {
+          const double c = c_(i, j);
+          const double r = c - pu + piv[j];
+          by_reduced.offer(r, c, j);
+          if (first) by_cost.offer(guide_.empty() ? c : c + guide_[j], c, j);
+          if (violator < 0 && violates(r, c, mu, magv[j])) violator = j, violator_cost = c;
+        }
+        if (violator >= 0) bad_sources[t].push_back(i);
+        const size_t base = static_cast<size_t>(i) * k;
+        if (first) by_cost.write(&list_->target[base], &list_->cost[base]);
+        by_reduced.write(&list_->target[base + fixed], &list_->cost[base + fixed]);
+        if (violator >= 0) keep_violator(i, base + fixed, violator, violator_cost);
+      }
+    });
+    if (cancelled) return -1;
+    return gather_violators(bad_sources);
+  }
+  // The violating sources of a pass's threads, in source order; returns their number.
+  int64_t gather_violators(const std::vector<std::vector<int32_t>>& per_thread) {
+    violators_.clear();
+    for (const auto& part : per_thread) violators_.insert(violators_.end(), part.begin(), part.end());
+    return static_cast<int64_t>(violators_.size());
+  }
+
+  // The same pass through the k-d tree. Keys are c_ij + pi_t[j] (the reduced cost plus the
+  // source's own potential), so the k least keys of a source are its k least reduced
+  // costs, and its arcs outside them are no better than the k-th. On the first pass the
+  // static candidates are chosen by c_ij + guide_[j] (a coarse solution's target duals,
+  // when the caller has one; plain cost otherwise).
+  int64_t refresh_by_tree() {
+    const int fixed = fixed_count(), dynamic = dynamic_count(), k = fixed + dynamic;
+    const bool first = allocate_shortlist();
+    const double* piv = pi_ + ns_;
+    if (first) {
+      std::atomic<bool> cancelled{false};
+      std::vector<std::vector<std::pair<int32_t, double>>> stacks(threads_);
+      std::vector<double> zeros;
+      if (guide_.empty()) zeros.assign(mt_, 0.0);
+      const double* h = guide_.empty() ? zeros.data() : guide_.data();
+      set_tree_heights(h);
+      parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
+        TopK by_guide(fixed);
+        for (int32_t i = lo; i < hi; ++i) {
+          if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
+            cancelled = true;
+            return;
+          }
+          by_guide.clear();
+          search_least(i, c_.source_points() + static_cast<size_t>(i) * tree_->dim(), by_guide, stacks[t], h);
+          by_guide.write(&list_->target[static_cast<size_t>(i) * k], &list_->cost[static_cast<size_t>(i) * k]);
+        }
+      });
+      if (cancelled) return -1;
+    }
+    set_tree_heights(piv);
+    // After the first pass a pass only looks for each source's least reduced cost (a far
+    // cheaper search, and just as much a certificate when nothing violates) and rewrites
+    // the lists of the sources that violate; it skips what moved together since the last
+    // pass (see least_rise_).
+    const int64_t violating = tree_pass(fixed, dynamic, !first);
+    pass_pi_.assign(pi_, pi_ + ns_ + mt_ + 1);
+    return violating;
+  }
+  // One pass over the sources: least-only (each source's least reduced cost, skipping what
+  // moved together; lists rewritten only where it violates) or not (every dynamic list
+  // rewritten).
+  int64_t tree_pass(int fixed, int dynamic, bool least_only) {
+    const int k = fixed + dynamic;
+    const double* piv = pi_ + ns_;
+    const double* magv = magnitude_ + ns_;
+    const bool skip_moved = least_only && set_least_rise();
+    settle_err_.resize(ns_, std::numeric_limits<double>::infinity());
+    // Late in a solve most sources have not moved since the last pass, and only the few
+    // targets whose potentials fell can have gained a violating arc from them: those
+    // arcs are then found from the fallen targets (search_settled) rather than from every
+    // source.
+    const bool from_targets = skip_moved && settle_unmoved_sources();
+    std::atomic<bool> cancelled{false};
+    std::vector<std::vector<int32_t>> bad_sources(threads_ + 1);
+    parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
+      TopK by_reduced(dynamic), least(1);
+      std::vector<std::pair<int32_t, double>> stack;
+      for (int32_t i = lo; i < hi; ++i) {
+        if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
+          cancelled = true;
+          return;
+        }
+        if (from_targets && settled_[i]) continue;
+        const double* xq = c_.source_points() + static_cast<size_t>(i) * tree_->dim();
+        const size_t base = static_cast<size_t>(i) * k;
+        const double pu = pi_[i], mu = magnitude_[i];
+        // Skipped arcs stay above -(carried bound) >= -(tol - 4u) mu: never a violation.
+        const double rise = skip_moved ? pu - pass_pi_[i] : 0.0;
+        const double carried = carried_err(i, rise);
+        const double* rise_p = skip_moved && carried <= (tolerance_ - 4 * kUnitRoundoff) * mu ? &rise : nullptr;
+        TopK& found = least_only ? least : by_reduced;
+        found.clear();
+        // Its tree arc to its parent has the key pu (reduced cost 0): offered first, it
+        // lets the search prune from the start.
+        if (least_only && parent_[i] != root_) {
+          const int32_t j = parent_[i] - ns_;
+          const double c = c_(i, j);
+          found.offer(c + piv[j], c, j);
+        }
+        search_least(i, xq, found, stack, piv, rise_p);
+        int32_t violator = -1;
+        double violator_cost = 0.0;
+        for (int q = 0; q < found.size && violator < 0; ++q) {
+          const int32_t j = found.idx[q];
+          const double c = found.cost[q];
+          if (violates(c - pu + piv[j], c, mu, magv[j])) violator = j, violator_cost = c;
+        }
+        // All kept arcs have negative reduced cost but none beyond the noise bound: arcs
+        // past them could still violate, so look at every arc with a key below pu.
+        if (violator < 0 && found.size == found.k && found.threshold() < pu)
+          violator = any_violation_below(i, xq, pu, mu, stack, piv, magv, violator_cost);
+        double least_key = std::numeric_limits<double>::infinity();
+        for (int q = 0; q < found.size; ++q) least_key = std::min(least_key, found.key[q]);
+        settle(i, least_key, violator >= 0, rise_p ? carried : 0.0);
+        if (violator >= 0) {
+          if (least_only) by_reduced.clear(), search_least(i, xq, by_reduced, stack, piv);
+          keep_list(i, by_reduced, violator, violator_cost), bad_sources[t].push_back(i);
+        } else if (!least_only) {
+          by_reduced.write(&list_->target[base + fixed], &list_->cost[base + fixed]);
+        }
+      }
+    });
+    if (cancelled) return -1;
+    if (from_targets && !search_settled(bad_sources.back())) return -1;
+    const int64_t violating = gather_violators(bad_sources);
+    if (from_targets) std::sort(violators_.begin(), violators_.end());  // in source order, as a plain pass
+    rewrote_every_list_ = !least_only;
+    return violating;
+  }
+  // Source i's bound from the last pass carried over its rise since then.
+  double carried_err(int32_t i, double rise) const { return settle_err_[i] + 2.01 * kUnitRoundoff * std::fabs(rise); }
+  // Source i's bound after a pass whose least key over the arcs it looked at was
+  // `least_key`, the arcs it skipped carrying `carried`.
+  void settle(int32_t i, double least_key, bool violating, double carried) {
+    const double pu = pi_[i], mu = magnitude_[i];
+    double err = std::isfinite(least_key) ? std::max(0.0, pu - least_key) + 2 * kUnitRoundoff * (std::fabs(least_key) + mu) : 0.0;
+    settle_err_[i] = violating ? std::numeric_limits<double>::infinity() : std::max(err, carried);
+  }
+  // A violating source's dynamic list: its least reduced costs, and the violating arc.
+  void keep_list(int32_t i, const TopK& by_reduced, int32_t violator, double violator_cost) {
+    const size_t at = list_->first_dynamic(i);
+    by_reduced.write(&list_->target[at], &list_->cost[at]);
+    keep_violator(i, at, violator, violator_cost);
+  }
+
+  // Marks the sources whose potentials have not moved since the last pass and whose bound
+  // lets their arcs be skipped (settled_), and the targets that fell (fallen_); true when
+  // searching from those targets is the cheaper way, and then every settled source's
+  // bound is brought forward (arcs to a target that did not fall are no worse than at the
+  // last pass; search_settled looks at the others).
+  bool settle_unmoved_sources() {
+    fallen_.clear();
+    for (int32_t j = 0; j < mt_; ++j)
+      if (pi_[ns_ + j] < pass_pi_[ns_ + j]) fallen_.push_back(j);
+    settled_.assign(ns_, 0);
+    int32_t settled = 0;
+    for (int32_t i = 0; i < ns_; ++i) {
+      const double mu = magnitude_[i];
+      if (pi_[i] == pass_pi_[i] && carried_err(i, 0.0) <= (tolerance_ - 4 * kUnitRoundoff) * mu) settled_[i] = 1, ++settled;
+    }
+    // A search from a target costs about what one from a source does.
+    if (settled < 2 * static_cast<int64_t>(fallen_.size())) return false;
+    source_heights_.resize(ns_);
+    for (int32_t i = 0; i < ns_; ++i) {
+      source_heights_[i] = -pi_[i];
+      // Not looked at again unless an arc to a fallen target has a key below pu.
+      if (settled_[i]) settle(i, pi_[i], false, carried_err(i, 0.0));
+    }
+    source_tree_->set_heights(source_heights_.data(), c_.uses_planes() ? c_.source_points() : nullptr);
+    return true;
+  }
+
+  // For every fallen target, the arcs from settled sources with a key c + pi_t below the
+  // source's potential (a negative reduced cost, as the sources' own search tests it),
+  // found by branch and bound over the source tree with heights -pi_s; then per source
+  // with such arcs the same settling and violation test as its own search. Violating
+  // sources go to `bad` (in source order); false when cancelled.
+  bool search_settled(std::vector<int32_t>& bad) {
+    struct Hit {
+      int32_t i, j;
+      double c, key;
+    };
+    double largest = 0.0;
+    for (int32_t i = 0; i < ns_; ++i) largest = std::max(largest, std::fabs(pi_[i]));
+    const double* piv = pi_ + ns_;
+    const int32_t count = static_cast<int32_t>(fallen_.size());
+    std::vector<std::vector<Hit>> hits(threads_);
+    std::atomic<bool> cancelled{false};
+    parallel_rows(count, threads_, [&](int32_t lo, int32_t hi, int t) {
+      std::vector<int32_t> stack;
+      for (int32_t f = lo; f < hi; ++f) {
+        if (((f - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
+          cancelled = true;
+          return;
+        }
+        const int32_t j = fallen_[f];
+        const double* yq = c_.target_points() + static_cast<size_t>(j) * tree_->dim();
+        const double pv = piv[j];
+        stack.assign(1, 0);
+        while (!stack.empty()) {
+          const int32_t node = stack.back();
+          stack.pop_back();
+          // The bound is below c - pi_s for every source inside; the slack covers the
+          // rounding of key < pi_s against it.
+          const double bound = node_bound(*source_tree_, yq, node);
+          if (bound + pv >= 8 * kUnitRoundoff * (largest + std::fabs(pv) + std::fabs(bound))) continue;
+          const int32_t ch = source_tree_->child(node);
+          if (ch >= 0) {
+            stack.push_back(ch), stack.push_back(ch + 1);
+            continue;
+          }
+          for (int32_t i = source_tree_->begin(node), e = source_tree_->end(node); i < e; ++i) {
+            if (!settled_[i]) continue;
+            const double c = c_(i, j);
+            if (c + pv < pi_[i]) hits[t].push_back({i, j, c, c + pv});
+          }
+        }
+      }
+    });
+    if (cancelled) return false;
+    std::vector<Hit> all;
+    for (const auto& part : hits) all.insert(all.end(), part.begin(), part.end());
+    std::sort(all.begin(), all.end(), [](const Hit& x, const Hit& y) {
+      return x.i != y.i ? x.i < y.i : (x.key != y.key ? x.key < y.key : x.j < y.j);
+    });
+    TopK by_reduced(dynamic_count());
+    std::vector<std::pair<int32_t, double>> stack;
+    for (size_t h = 0; h < all.size();) {
+      const int32_t i = all[h].i;
+      const double pu = pi_[i], mu = magnitude_[i];
+      int32_t violator = -1;
+      double violator_cost = 0.0;
+      const double least_key = all[h].key;  // sorted by key within a source
+      for (; h < all.size() && all[h].i == i; ++h)
+        if (violator < 0 && violates(all[h].c - pu + piv[all[h].j], all[h].c, mu, magnitude_[ns_ + all[h].j]))
+          violator = all[h].j, violator_cost = all[h].c;
+      settle(i, least_key, violator >= 0, settle_err_[i]);
+      if (violator < 0) continue;
+      by_reduced.clear();
+      search_least(i, c_.source_points() + static_cast<size_t>(i) * tree_->dim(), by_reduced, stack, piv);
+      keep_list(i, by_reduced, violator, violator_cost), bad.push_back(i);
+    }
+    return true;
+  }
+  // Per k-d node, the least rise of its targets' potentials since the last pass; false
+  // when there was no last pass to compare with.
+  bool set_least_rise() {
+    if (pass_pi_.empty()) return false;
+    const int32_t nodes = tree_->nodes();
+    least_rise_.resize(nodes);
+    for (int32_t node = nodes - 1; node >= 0; --node) {
+      const int32_t ch = tree_->child(node);
+      double least = std::numeric_limits<double>::infinity();
+      if (ch >= 0) {
+        least = std::min(least_rise_[ch], least_rise_[ch + 1]);
+      } else {
+        for (int32_t j = tree_->begin(node), e = tree_->end(node); j < e; ++j)
+          least = std::min(least, pi_[ns_ + j] - pass_pi_[ns_ + j]);
+      }
+      least_rise_[node] = least;
+    }
+    return true;
+  }
+
+  // Branch and bound for the least keys c_ij + height[j] of source i, with the tree's
+  // per-node least heights set from the same `height`. A node is skipped when its bound is
+  // no less than the k-th key found; in floating point the bound never exceeds the key of
+  // a point inside (see box_bound).
+  // With `rise` (the source's own rise since the last pass, given when its carried bound
+  // allows: see settle_err_), nodes whose targets all rose at least as much are skipped too.
+  void search_least(int32_t i, const double* xq, TopK& top, std::vector<std::pair<int32_t, double>>& stack,
+                    const double* height, const double* rise = nullptr) const {
+    stack.clear();
+    stack.emplace_back(0, -std::numeric_limits<double>::infinity());
+    while (!stack.empty()) {
+      const auto [node, bound] = stack.back();
+      stack.pop_back();
+      if (bound >= top.threshold()) continue;
+      if (rise && least_rise_[node] >= *rise) continue;
+      const int32_t ch = tree_->child(node);
+      if (ch < 0) {
+        for (int32_t j = tree_->begin(node), e = tree_->end(node); j < e; ++j) {
+          const double c = c_(i, j);
+          top.offer(c + height[j], c, j);
+        }
+        continue;
+      }
+      const double b0 = node_bound(xq, ch), b1 = node_bound(xq, ch + 1);
+      const double limit = top.threshold();
+      // Push the farther child first so the nearer one is searched first.
+      if (b0 <= b1) {
+        if (b1 < limit) stack.emplace_back(ch + 1, b1);
+        if (b0 < limit) stack.emplace_back(ch, b0);
+      } else {
+        if (b0 < limit) stack.emplace_back(ch, b0);
+        if (b1 < limit) stack.emplace_back(ch + 1, b1);
+      }
+    }
+  }
+
+  // Heights for the k-d search, with planes under them where the cost can use them.
+  void set_tree_heights(const double* h) { tree_->set_heights(h, c_.uses_planes() ? c_.target_points() : nullptr); }
+
+  // A lower bound of cost + height from xq to the targets of a tree node: the box's
+  // distance plus the node's least height, or through the plane under its heights.
+  double node_bound(const double* xq, int32_t node) const { return node_bound(*tree_, xq, node); }
+  double node_bound(const KdTree& tree, const double* xq, int32_t node) const {
+    const double plain = c_.box_bound(xq, tree.lo(node), tree.hi(node)) + tree.least(node);
+    if (!tree.has_planes()) return plain;
+    return std::max(plain, c_.plane_bound(xq, tree.lo(node), tree.hi(node), tree.plane(node)));
+  }
+
+  // A target whose arc from source i violates (its cost in `cost`), or -1.
+  int32_t any_violation_below(int32_t i, const double* xq, double pu, double mu,
+                              std::vector<std::pair<int32_t, double>>& stack, const double* piv,
+                              const double* magv, double& cost) const {
+    stack.clear();
+    stack.emplace_back(0, -std::numeric_limits<double>::infinity());
+    while (!stack.empty()) {
+      const int32_t node = stack.back().first;
+      stack.pop_back();
+      const int32_t ch = tree_->child(node);
+      if (ch < 0) {
+        for (int32_t j = tree_->begin(node), e = tree_->end(node); j < e; ++j) {
+          const double c = c_(i, j);
+          if (violates(c - pu + piv[j], c, mu, magv[j])) {
+            cost = c;
+            return j;
+          }
+        }
+        continue;
+      }
+      for (int32_t side = ch; side <= ch + 1; ++side) {
+        const double b = node_bound(xq, side);
+        if (b < pu) stack.emplace_back(side, b);
+      }
+    }
+    return -1;
+  }
+
+  // The dynamic list of source i (at `at`) holds its least reduced costs; when ties or
+  // the per-arc noise bounds leave every one of them within noise while another arc
+  // violates (many equal costs on lattices), that arc takes the last place, so the round
+  // can pivot on it (without it the pass would find the same violation for ever).
+  void keep_violator(int32_t i, size_t at, int32_t j, double c) {
+    const int dynamic = dynamic_count();
+    const double pu = pi_[i], mu = magnitude_[i];
+    for (int q = 0; q < dynamic; ++q) {
+      const int32_t jj = list_->target[at + q];
+      if (violates(list_->cost[at + q] - pu + pi_[ns_ + jj], list_->cost[at + q], mu, magnitude_[ns_ + jj])) return;
+    }
+    list_->target[at + dynamic - 1] = j;
+    list_->cost[at + dynamic - 1] = c;
+  }
+};
+
+}  // namespace di

@@ -1,0 +1,138 @@
+// What every part of the solver shares: its options, its control block (progress and
+// cancel, read from another thread), its result, the fixed-point masses, the row-parallel
+// loop and the small top-k list the pricing passes fill.
+#pragma once
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+namespace di {
+
+struct Control {
+  std::atomic<int> cancel{0};
+  std::atomic<int64_t> iterations{0};
+  std::atomic<int64_t> rounds{0};
+  std::atomic<int64_t> violations{-1};
+  std::atomic<int> phase{0};  // 0 setup, 1 shortlist, 2 pivoting, 3 full pricing, 4 done
+};
+
+enum Status : int { OPTIMAL = 0, ITERATION_LIMIT = 1, TIME_LIMIT = 2, CANCELLED = 3 };
+
+struct Options {
+  int64_t max_iterations = 0;  // 0: no limit
+  double max_seconds = 0.0;    // 0: no limit
+  int threads = 0;             // 0: all hardware threads
+  int shortlist = 0;           // candidates per source; 0: automatic
+  const double* guide = nullptr;  // optional per-target heights (e.g. -v of a coarse solve)
+  // Optional warm start: a feasible plan with acyclic support (a forest), as arcs
+  // source -> target with masses in the caller's units (e.g. a refined coarse optimum).
+  const int32_t* warm_source = nullptr;
+  const int32_t* warm_target = nullptr;
+  const double* warm_mass = nullptr;
+  int64_t warm_count = 0;
+  double tolerance = 1e-14;    // eligible: c - u - v < -tolerance * (|c| + noise bounds of u and v)
+};
+
+struct Result {
+  Status status = OPTIMAL;
+  std::vector<int32_t> source, target;
+  std::vector<double> mass;
+  std::vector<double> u, v;
+  double cost = 0.0;
+  int64_t iterations = 0;
+  int64_t rounds = 0;
+  bool warm_started = false;
+};
+
+class InputError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Fixed-point masses: every entry becomes an integer and both sides sum to exactly `total`.
+// Equal masses stay exactly equal (so an assignment problem keeps integral vertices).
+inline std::vector<int64_t> to_fixed_point(const double* w, int32_t count, long double sum, int64_t total) {
+  std::vector<int64_t> out(count, 0);
+  bool uniform = count > 0 && w[0] > 0;
+  for (int32_t k = 1; k < count && uniform; ++k) uniform = w[k] == w[0];
+  if (uniform && total % count == 0) {
+    std::fill(out.begin(), out.end(), total / count);
+    return out;
+  }
+  long double prefix = 0.0L;
+  int64_t previous = 0;
+  for (int32_t k = 0; k < count; ++k) {
+    prefix += w[k];
+    int64_t here = (k + 1 == count) ? total : static_cast<int64_t>(std::llround(prefix / sum * (long double)total));
+    here = std::min(here, total);
+    here = std::max(here, previous);
+    out[k] = here - previous;
+    previous = here;
+  }
+  return out;
+}
+
+// A fixed-point total near 2^60 divisible by both counts when that is cheap.
+inline int64_t fixed_point_total(int64_t n, int64_t m) {
+  int64_t g = n, h = m;
+  while (h) g %= h, std::swap(g, h);
+  const int64_t lcm = n / g * m;
+  const int64_t base = int64_t(1) << 60;
+  return (lcm > 0 && lcm < (int64_t(1) << 40)) ? base - base % lcm : base;
+}
+
+template <class Body>
+void parallel_rows(int32_t count, int threads, Body body) {
+  if (threads <= 1 || count < 256) {
+    body(0, count, 0);
+    return;
+  }
+  std::vector<std::thread> pool;
+  const int32_t chunk = (count + threads - 1) / threads;
+  for (int t = 1; t < threads; ++t) {
+    const int32_t lo = std::min(count, t * chunk), hi = std::min(count, (t + 1) * chunk);
+    pool.emplace_back([=, &body] { body(lo, hi, t); });
+  }
+  body(0, std::min(count, chunk), 0);
+  for (auto& th : pool) th.join();
+}
+
+constexpr double kUnitRoundoff = std::numeric_limits<double>::epsilon() / 2;
+
+// An arc of reduced cost r = c - pi(a) + pi(b) is eligible only beyond the rounding noise
+// of that sum: the tolerance times |c|, the magnitudes of the two potentials at their last
+// exact recompute, and `drift` (twice what pivots have shifted them since).
+inline bool violates(double r, double c, double mu, double mv, double tolerance, double drift = 0.0) {
+  return r < 0 && r < -tolerance * (std::fabs(c) + mu + mv + drift);
+}
+
+// The k entries of least key offered so far (k is small; replacements are rare).
+struct TopK {
+  int k, size = 0, worst = 0;
+  std::vector<double> key, cost;
+  std::vector<int32_t> idx;
+  explicit TopK(int k_) : k(k_), key(k_), cost(k_), idx(k_) {}
+  void clear() { size = 0, worst = 0; }
+  double threshold() const { return size < k ? std::numeric_limits<double>::infinity() : key[worst]; }
+  void offer(double kv, double c, int32_t j) {
+    if (size < k) {
+      key[size] = kv, cost[size] = c, idx[size] = j;
+      if (++size == k) find_worst();
+    } else if (kv < key[worst]) {
+      key[worst] = kv, cost[worst] = c, idx[worst] = j;
+      find_worst();
+    }
+  }
+  void find_worst() { worst = static_cast<int>(std::max_element(key.begin(), key.begin() + size) - key.begin()); }
+  void write(int32_t* out_j, double* out_c) const {
+    for (int q = 0; q < k; ++q) out_j[q] = idx[q < size ? q : 0], out_c[q] = cost[q < size ? q : 0];
+  }
+};
+
+}  // namespace di
