@@ -45,10 +45,10 @@ class Budget:
     def cancelled(self):
         return self.cancel is not None and self.cancel.is_set()
 
-    def check(self, what, limit_error=LimitReached):
-        """Raise OperationCancelled once the token is set, ``limit_error`` past the deadline."""
+    def check(self, what, limit_error=LimitReached, cancel_error=OperationCancelled):
+        """Raise ``cancel_error`` once the token is set, ``limit_error`` past the deadline."""
         if self.cancelled():
-            raise OperationCancelled(f"{what} was cancelled")
+            raise cancel_error(f"{what} was cancelled")
         left = self.remaining()
         if left is not None and left <= 0:
             raise limit_error(f"{what} stopped at the time limit of {self.max_seconds:g} s before it finished")

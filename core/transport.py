@@ -376,7 +376,7 @@ def _least_slack(prob, rows, v, budget, pairs=1 << 22):
     out = np.empty(rows.shape[0])
     step = max(1, pairs // prob.m)
     for lo in range(0, rows.shape[0], step):
-        budget.check("transport solve", SolverLimitReached)
+        budget.check("transport solve", SolverLimitReached, SolverCancelled)
         r = rows[lo:lo + step]
         C = prob.cost[r] if prob.cost is not None else \
             pair_costs(prob.x[r][:, None, :], prob.y[None, :, :], prob.metric, prob.p, prob.periods)
@@ -490,7 +490,7 @@ def _native_solve(prob, budget, opts, warm):
     if (opts.multiscale and prob.cost is None and warm is None
             and max(np.count_nonzero(a), np.count_nonzero(b)) >= MULTISCALE_MIN):
         guide, warm = _multiscale_start(solving, budget, opts)
-    budget.check("transport solve", SolverLimitReached)
+    budget.check("transport solve", SolverLimitReached, SolverCancelled)
     out = _native.solve(a, b, prob.metric, x, y, prob.cost, prob.periods, prob.p, opts.threads, opts.shortlist,
                         opts.tolerance, budget, guide, warm, input_error=TransportInputError)
     u, v, total = out["u"], out["v"], out["cost"]
@@ -510,7 +510,7 @@ def _native_solve(prob, budget, opts, warm):
 def _solve(prob, budget, opts, warm=None):
     """Solve a validated problem: merge coincident points, a closed form for a side of one
     point, normalise the coordinates, then the native solve (multiscale when large)."""
-    budget.check("transport solve", SolverLimitReached)
+    budget.check("transport solve", SolverLimitReached, SolverCancelled)
     if prob.cost is None:
         merged = _merge_coincident(prob)
         if merged is not None:

@@ -497,3 +497,29 @@ def _regions_of(lights, grid):
     mid_rows = 0.5 * (grid.row_edges[:-1] + grid.row_edges[1:])
     cos_row = np.cos((0.5 - mid_rows / grid.height) * np.pi)
     return lights_mod._median_cut(grid.energy @ em.LUMA, lights.count, cos_row, Budget())
+
+
+@pytest.mark.parametrize("when", ["before the solve", "between multiscale levels"])
+def test_a_cancel_seen_between_stages_is_a_solver_cancel(rng, monkeypatch, when):
+    # Whether the native solver or the multiscale start between its levels sees the token,
+    # the caller gets the same error class.
+    n = 6000
+    x, y = rng.random((n, 2)), rng.random((n, 2))
+    w = np.full(n, 1.0 / n)
+    token = threading.Event()
+    if when == "before the solve":
+        token.set()
+    else:
+        levels = []
+        native_solve = tr._native_solve
+
+        def cancel_after_the_first_level(*args, **kwargs):
+            out = native_solve(*args, **kwargs)
+            levels.append(1)
+            token.set()
+            return out
+
+        monkeypatch.setattr(tr, "_native_solve", cancel_after_the_first_level)
+    with pytest.raises(tr.SolverCancelled):
+        tr.solve(w, w, x, y, cancel=token)
+    assert when == "before the solve" or levels == [1]
