@@ -282,6 +282,26 @@ def robustness_table():
         f"\n\nFrom {provenance(d, 'robustness-<env>.json')}."
 
 
+def colour_table():
+    runs = {env: load("colour", env) for env in ENVS}
+    if not any(runs.values()):
+        return "(no results yet: run `make bench`)"
+    d = runs.get("py313") or runs.get("py311")
+    lines = ["| method | s | peak MB | sliced W2 to the reference | RMS colour change | distinct colours | false edges | "
+             + " | ".join(f"{ENVS[e]}: s" for e, v in runs.items() if v) + " |",
+             "|---|---|---|---|---|---|---|" + "---|" * sum(1 for v in runs.values() if v)]
+    by = {env: {r["method"]: r for r in v["rows"]} for env, v in runs.items() if v}
+    for r in d["rows"]:
+        other = " | ".join(sec(b.get(r["method"], {}).get("seconds")) for b in by.values())
+        lines.append(f"| {r['method']} | {sec(r['seconds'])} | {r['peak_mb']} | {r['sliced_w2_to_reference']:.2f} | "
+                     f"{r['rms_colour_change']:.1f} | {num(r['distinct_colours'])} | "
+                     f"{100 * r['false_edge_fraction']:.1f} % | {other} |")
+    return "\n".join(lines) + (f"\n\n{d['image']}, {d['inputs']}; 8-bit units; false edges: neighbouring pixels "
+                               "more than 3/255 apart in the output where the source's differ by less than 1/255. "
+                               "The cluster-colour rows reuse the transfer of the row above (its time). From "
+                               + provenance(d, "colour-<env>.json") + ".")
+
+
 def summary_table():
     """README's few headline figures, each from a results file (the rest: docs/benchmarks.md)."""
     lines = ["| what | measured | where |", "|---|---|---|"]
@@ -311,6 +331,14 @@ def summary_table():
         sp = [r["pot_emd"]["seconds"] / r["ours_1t"]["min"] for r in dot["rows"] if r["size"] == 64 and r.get("pot_emd")]
         if sp:
             lines.append(f"| against POT's `emd` on 64² pairs | {min(sp):.0f}–{max(sp):.0f}× faster | DOTmark |")
+    col = load("colour", "py313") or load("colour", "py311")
+    if col:
+        rows = {r["method"]: r for r in col["rows"]}
+        ours, ms = rows.get("ours, 16000 clusters"), rows.get("cluster colour (Morovic-Sun style), 3000 clusters")
+        if ours and ms:
+            lines.append(f"| colour transfer, {col['image']}, 16,000 clusters a side | {ours['seconds']:.1f} s, "
+                         f"{ours['peak_mb'] / 1024:.1f} GB; {num(ours['distinct_colours'])} distinct colours "
+                         f"(3,000-cluster replacement: {num(ms['distinct_colours'])}) | colour transfer |")
     rob = load("robustness", "py313") or load("robustness", "py311")
     if rob:
         rows = {r["case"]: r for r in rob["rows"]}
@@ -328,7 +356,7 @@ def summary_table():
 TABLES = {BENCHMARKS: {"quality": quality_table, "transport": transport_table, "dotmark": dotmark_table,
                        "interpolate": interpolate_table, "render": render_table, "stipples": stipple_table,
                        "production": production_table, "robustness": robustness_table,
-                       "moving_sky": moving_sky_table},
+                       "moving_sky": moving_sky_table, "colour": colour_table},
           README: {"summary": summary_table}}
 
 

@@ -263,3 +263,40 @@ def encode_mp4(frame_paths, path, fps=24):
     finally:
         bpy.data.scenes.remove(scene)
     return path
+
+
+PALETTE = [(0.8, 0.25, 0.2), (0.2, 0.45, 0.85), (0.2, 0.65, 0.3), (0.55, 0.35, 0.75), (0.9, 0.6, 0.1)]
+
+
+def plot_curves(series, x_range, y_range, width=360, height=220, title="", scale=2):
+    """A line plot as an RGBA image (top row first): ``series`` is a list of (label, xs, ys);
+    axes at the ranges' lower ends, a legend in the top-left corner, ranges as labels."""
+    pad_l, pad_b, pad_t = 40, 22, 14 + (7 * scale + 6 if title else 0)
+    img = np.ones((height, width, 4), np.float32)
+    x0, x1 = x_range
+    y0, y1 = y_range
+    pw, ph = width - pad_l - 10, height - pad_b - pad_t
+
+    def px(x, y):
+        return pad_l + (np.asarray(x) - x0) / (x1 - x0) * pw, pad_t + ph - (np.asarray(y) - y0) / (y1 - y0) * ph
+
+    img[pad_t:pad_t + ph + 1, pad_l, :3] = 0.2
+    img[pad_t + ph, pad_l:pad_l + pw + 1, :3] = 0.2
+    for k, (label, xs, ys) in enumerate(series):
+        colour = PALETTE[k % len(PALETTE)]
+        cx, cy = px(xs, ys)
+        for (ax, ay), (bx, by) in zip(zip(cx, cy), list(zip(cx, cy))[1:]):
+            n = int(max(abs(bx - ax), abs(by - ay))) + 2
+            for s in np.linspace(0, 1, n):
+                x, y = int(round(ax + s * (bx - ax))), int(round(ay + s * (by - ay)))
+                img[max(y - 1, 0):y + 1, max(x - 1, 0):x + 1, :3] = colour
+        for x, y in zip(cx, cy):
+            img[max(int(y) - 2, 0):int(y) + 3, max(int(x) - 2, 0):int(x) + 3, :3] = colour
+        paste(img, text_image(label, scale=1, color=colour), pad_t + 4 + 10 * k, pad_l + 8)
+    if title:
+        paste(img, text_image(title, scale), 4, 4)
+    paste(img, text_image(f"{y1:.3g}", scale=1), pad_t - 3, 2)
+    paste(img, text_image(f"{y0:.3g}", scale=1), pad_t + ph - 4, 2)
+    paste(img, text_image(f"{x0:g}", scale=1), pad_t + ph + 6, pad_l - 4)
+    paste(img, text_image(f"{x1:g}", scale=1), pad_t + ph + 6, pad_l + pw - 12)
+    return img

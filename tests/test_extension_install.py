@@ -105,6 +105,10 @@ INSIDE = textwrap.dedent(r"""
         bpy.data.images.remove(im)
     image_a, image_b = os.path.join(out, "s0.png"), os.path.join(out, "s1.png")
     exec(compile(%(readme_stipples)r, "README example: stipples", "exec"), {"image_a": image_a, "image_b": image_b})
+    photo, palette = bpy.data.images.load(image_a), bpy.data.images.load(image_b)
+    exec(compile(%(readme_colours)r, "README example: colours", "exec"), {"photo": photo, "palette": palette})
+    made = bpy.data.images.get(f"{photo.name} to {palette.name}")
+    report["colour_image"] = None if made is None else [list(made.size), made.packed_file is not None]
     ops["image_to_stipples"] = bpy.ops.di.image_to_stipples(filepath=image_a, count=200, iterations=3)
     ops["list_move"] = bpy.ops.di.list_move(target="IMAGES", direction="UP")
     ops["list_distribute"] = bpy.ops.di.list_distribute(target="IMAGES")
@@ -139,7 +143,8 @@ def test_installed_zip_works_in_an_environment_with_only_bpy(zips, tmp_path):
     assert "scipy" not in dists and "openexr" not in dists
     user = tmp_path / "user"
     script = tmp_path / "inside.py"
-    script.write_text(INSIDE % {"readme_envmaps": readme_block("envmaps"), "readme_stipples": readme_block("stipples")})
+    script.write_text(INSIDE % {"readme_envmaps": readme_block("envmaps"), "readme_stipples": readme_block("stipples"),
+                                "readme_colours": readme_block("colours")})
     env = clean_environment(user)
     proc = subprocess.run([str(python), str(script), zips["linux-x64"], str(tmp_path)], env=env,
                           capture_output=True, text=True, timeout=900, cwd=str(tmp_path))
@@ -154,6 +159,7 @@ def test_installed_zip_works_in_an_environment_with_only_bpy(zips, tmp_path):
     assert info["hdr"] == pytest.approx(info["hdr_blender"], rel=1e-6) and max(info["hdr"]) > 0.5
     assert all(v == ["FINISHED"] for v in info["ops"].values()), info["ops"]
     assert info["lamps"] > 8 and info["stipple_verts"] > 0
+    assert info["colour_image"] == [[48, 48], True]
     assert info["render_std"] > 0.005
     # Blender's disable and the at-exit hook both unregister: no traceback, no noise.
     printed = proc.stdout + proc.stderr
