@@ -41,6 +41,7 @@ def display_image(name, h, w):
     hdr = bundled(name).astype(np.float64)
     lum = hdr @ np.array([0.2126, 0.7152, 0.0722])
     hdr *= 0.18 / np.exp(np.mean(np.log(lum + 1e-6)))
+    hdr = np.maximum(hdr, 0.0)
     ldr = hdr / (1.0 + hdr)
     srgb = np.where(ldr <= 0.0031308, 12.92 * ldr, 1.055 * ldr ** (1 / 2.4) - 0.055)
     return resize(srgb, h, w).astype(np.float32)

@@ -302,6 +302,32 @@ def colour_table():
                                + provenance(d, "colour-<env>.json") + ".")
 
 
+def applications_table():
+    runs = {env: load("applications", env) for env in ENVS}
+    got = {e: d for e, d in runs.items() if d}
+    if not got:
+        return "(no results yet: run `make bench`)"
+    head = " | ".join(ENVS[e] for e in got)
+    lines = [f"| measured | t | {head} | target |", "|---|---|" + "---|" * (len(got) + 1)]
+    first = next(iter(got.values()))
+    for k, r in enumerate(first["brdf"]["rows"]):
+        cells = " | ".join(f"{d['brdf']['rows'][k]['w2_ours']:.4f} / {d['brdf']['rows'][k]['w2_linear']:.4f} "
+                           f"({d['brdf']['rows'][k]['ratio']:.2f}×)" for d in got.values())
+        lines.append(f"| BRDF: W2 to the reference, ours / linear (ratio) | {r['t']:g} | {cells} | ours below |")
+    for k, r in enumerate(first["brdf"]["rows"]):
+        cells = " | ".join(f"{d['brdf']['rows'][k]['log_to_a']:.3f} / {d['brdf']['rows'][k]['log_to_b']:.3f}"
+                           for d in got.values())
+        lines.append(f"| BRDF: W2 to a / to b, over W2(a, b) | {r['t']:g} | {cells} | t / 1 − t within 0.02 |")
+    for k, r in enumerate(first["brdf"]["rows"]):
+        cells = " | ".join(f"{d['brdf']['rows'][k]['energy']:.3f}" for d in got.values())
+        lines.append(f"| BRDF: energy of ours / linear blend's | {r['t']:g} | {cells} | ≤ 1 |")
+    for k, r in enumerate(first["value_functions"]["rows"]):
+        cells = " | ".join(f"{d['value_functions']['rows'][k]['ours']:.1f} % / "
+                           f"{d['value_functions']['rows'][k]['linear_reward']:.1f} %" for d in got.values())
+        lines.append(f"| value functions: score, ours / linear reward | {r['t']:g} | {cells} | ours above |")
+    return "\n".join(lines) + f"\n\nFrom {provenance(first, 'applications-<env>.json')}."
+
+
 def summary_table():
     """README's few headline figures, each from a results file (the rest: docs/benchmarks.md)."""
     lines = ["| what | measured | where |", "|---|---|---|"]
@@ -339,6 +365,14 @@ def summary_table():
             lines.append(f"| colour transfer, {col['image']}, 16,000 clusters a side | {ours['seconds']:.1f} s, "
                          f"{ours['peak_mb'] / 1024:.1f} GB; {num(ours['distinct_colours'])} distinct colours "
                          f"(3,000-cluster replacement: {num(ms['distinct_colours'])}) | colour transfer |")
+    app = load("applications", "py313") or load("applications", "py311")
+    if app:
+        ratios = [r["ratio"] for r in app["brdf"]["rows"]]
+        half = [r for r in app["value_functions"]["rows"] if r["t"] == 0.5][0]
+        lines.append(f"| BRDF (two brushed metals), W2 to the in-between model | {min(ratios):.2f}–{max(ratios):.2f}× "
+                     f"lower than linear blending (the paper: up to 1.8×) | applications |")
+        lines.append(f"| value functions, particles' score at t = ½ | ours {half['ours']:.1f} %, linear reward "
+                     f"{half['linear_reward']:.1f} % of the reference | applications |")
     rob = load("robustness", "py313") or load("robustness", "py311")
     if rob:
         rows = {r["case"]: r for r in rob["rows"]}
@@ -356,7 +390,8 @@ def summary_table():
 TABLES = {BENCHMARKS: {"quality": quality_table, "transport": transport_table, "dotmark": dotmark_table,
                        "interpolate": interpolate_table, "render": render_table, "stipples": stipple_table,
                        "production": production_table, "robustness": robustness_table,
-                       "moving_sky": moving_sky_table, "colour": colour_table},
+                       "moving_sky": moving_sky_table, "colour": colour_table,
+                       "applications": applications_table},
           README: {"summary": summary_table}}
 
 

@@ -7,7 +7,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 BENCHES = ["transport.py", "dotmark.py", "interpolate.py", "render_lamps.py", "stipples_envmaps.py", "quality.py",
-           "robustness.py", "moving_sky.py", "production_maps.py", "colour.py"]
+           "robustness.py", "moving_sky.py", "production_maps.py", "colour.py", "applications.py"]
 
 
 def main():

@@ -78,7 +78,8 @@ def main(argv=None):
                       (0, 1.1 * max(r["w2_linear"] for r in v["rows"])), title="W2 to the reference")
     lin = plot_curves([("to input a", ts, [r["log_to_a"] for r in v["rows"]]),
                        ("to input b", ts, [r["log_to_b"] for r in v["rows"]]),
-                       ("t", [0, 1], [0, 1])], (0, 1), (0, 1), title="W2 to the inputs / W2(a, b)")
+                       ("t", [0, 1], [0, 1])], (0, 1), (0, 1), title="W2 to the inputs / W2(a, b)",
+                      legend="bottom")
     write_png(os.path.join(out, "fig9_w2.png"), contact_sheet([[err, lin]], gap=8))
     with open(os.path.join(out, "fig9.json"), "w") as fh:
         json.dump({"rows": v["rows"], "w2_inputs": v["w2_inputs"], "fit_residuals": v["fit_residuals"]}, fh, indent=1)

@@ -268,9 +268,9 @@ def encode_mp4(frame_paths, path, fps=24):
 PALETTE = [(0.8, 0.25, 0.2), (0.2, 0.45, 0.85), (0.2, 0.65, 0.3), (0.55, 0.35, 0.75), (0.9, 0.6, 0.1)]
 
 
-def plot_curves(series, x_range, y_range, width=360, height=220, title="", scale=2):
+def plot_curves(series, x_range, y_range, width=360, height=220, title="", scale=2, legend="top"):
     """A line plot as an RGBA image (top row first): ``series`` is a list of (label, xs, ys);
-    axes at the ranges' lower ends, a legend in the top-left corner, ranges as labels."""
+    axes at the ranges' lower ends, a legend in the top- or bottom-left corner, ranges as labels."""
     pad_l, pad_b, pad_t = 40, 22, 14 + (7 * scale + 6 if title else 0)
     img = np.ones((height, width, 4), np.float32)
     x0, x1 = x_range
@@ -292,7 +292,8 @@ def plot_curves(series, x_range, y_range, width=360, height=220, title="", scale
                 img[max(y - 1, 0):y + 1, max(x - 1, 0):x + 1, :3] = colour
         for x, y in zip(cx, cy):
             img[max(int(y) - 2, 0):int(y) + 3, max(int(x) - 2, 0):int(x) + 3, :3] = colour
-        paste(img, text_image(label, scale=1, color=colour), pad_t + 4 + 10 * k, pad_l + 8)
+        top = pad_t + 4 + 10 * k if legend == "top" else pad_t + ph - 12 - 10 * (len(series) - 1 - k)
+        paste(img, text_image(label, scale=1, color=colour), top, pad_l + 8)
     if title:
         paste(img, text_image(title, scale), 4, 4)
     paste(img, text_image(f"{y1:.3g}", scale=1), pad_t - 3, 2)

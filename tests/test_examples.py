@@ -1,5 +1,6 @@
 """The example scenes (what `make demo` runs) at a tiny size: they build, animate, render
 and write their labelled sheets and playable animations."""
+import json
 import os
 import subprocess
 import sys
@@ -52,3 +53,14 @@ def test_demo_runs_and_writes_its_sheets_and_animations(tmp_path):
     assert size[0] > 3 * 64 and px[..., :3].min() < 0.3  # dark stipples on the white card
     for name in ("fig2_two_gaussians", "fig5_bands", "fig7_translation", "fig7_sharp"):
         assert (tmp_path / "figures" / f"{name}.png").is_file()
+    # the paper's other applications: the BRDF slices (three rows of five) and value functions
+    size, px = sheet(str(tmp_path / "brdf" / "fig8_slices.png"))
+    assert size[0] > 5 * 48 and size[1] > 3 * 48 and px[..., :3].std() > 0.1
+    w2 = json.load(open(tmp_path / "brdf" / "fig9.json"))["rows"]
+    assert all(r["w2_ours"] < r["w2_linear"] for r in w2)
+    assert (tmp_path / "brdf" / "fig9_w2.png").is_file()
+    scores = json.load(open(tmp_path / "value_functions" / "fig12.json"))
+    half = [r for r in scores if r["t"] == 0.5][0]
+    assert half["ours"] > half["linear_reward"]
+    size, _ = sheet(str(tmp_path / "value_functions" / "fig11_paths.png"))
+    assert size[0] > 5 * 170
