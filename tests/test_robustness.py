@@ -329,7 +329,14 @@ def test_a_raising_progress_callback_stops_the_solver(rng):
 
 def test_ctrl_c_cancels_the_native_thread():
     script = textwrap.dedent("""
-        import threading, time, numpy as np
+        import signal, sys, threading, time, numpy as np
+        # A user's Python starts with the default Ctrl-C handler. This child inherits the
+        # test process's SIGINT disposition and mask, which the full suite leaves ignored or
+        # blocked (the solve then ran to its end, untouched by the signal): restore them.
+        status = {l.split(":")[0]: l.split()[1] for l in open("/proc/self/status") if l.startswith(("SigBlk", "SigIgn"))}
+        print("inherited", status, signal.getsignal(signal.SIGINT), file=sys.stderr, flush=True)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         from displacement_interpolation.core import transport as tr
         rng = np.random.default_rng(0)
         n = 200000
@@ -351,7 +358,7 @@ def test_ctrl_c_cancels_the_native_thread():
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err[-2000:]
-    assert "solver threads alive: 0" in out, out
+    assert "solver threads alive: 0" in out, (out, err[-2000:])
     cpu = float(out.rsplit("cpu in 1 s:", 1)[1])
     assert cpu < 0.3, out  # nothing keeps burning a core after the interrupt
 
