@@ -12,7 +12,6 @@ the sphere, against the model at the interpolated angle.
                          either input over W2 between them (the straight lines t and 1 - t)
   brdf/fig9.json         the numbers
 """
-import argparse
 import json
 import os
 import sys
@@ -43,13 +42,8 @@ def heat(values, inside, size, top):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="out")
-    ap.add_argument("--quick", action="store_true", help="fewer samples (the tests use it)")
-    args = ap.parse_args(argv)
-    out = os.path.join(args.out, "brdf")
-    os.makedirs(out, exist_ok=True)
-    from common import contact_sheet, module, plot_curves, write_png
+    from common import contact_sheet, module, plot_curves, write_png, figure_args
+    args, out = figure_args(__doc__.splitlines()[0], "brdf", "fewer samples", argv)
     brdf = module("core.brdf")
     t0 = time.perf_counter()
     v = brdf.anisotropic_validation(times=(0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875),
@@ -91,4 +85,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main([a for a in sys.argv[sys.argv.index("--") + 1:]] if "--" in sys.argv else None)
+    main()

@@ -27,6 +27,20 @@ def parse(description, add_args, size="480x270", samples=16):
     return args
 
 
+def figure_args(description, folder, quick_help, argv=None):
+    """The figure scripts' arguments (--out, --quick; after '--' under Blender) and their
+    output folder, created: (args, out/<folder>)."""
+    if argv is None:
+        argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--out", default="out")
+    ap.add_argument("--quick", action="store_true", help=f"{quick_help} (the tests use it)")
+    args = ap.parse_args(argv)
+    out = os.path.join(args.out, folder)
+    os.makedirs(out, exist_ok=True)
+    return args, out
+
+
 _PACKAGE = []
 
 

@@ -8,7 +8,6 @@ Each strip has t = 0, 1/4, 1/2, 3/4, 1 left to right; the top row is the linear 
   fig5_bands.png           1-D: a bump on a constant, DI with 1, 2 and 3 bands
   fig7_<name>.png          2-D 140 x 140: translation, anisotropic, split, sharp shapes
 """
-import argparse
 import os
 import sys
 import time
@@ -120,13 +119,8 @@ def figure7(out, write_png, contact_sheet, size=140):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="out")
-    ap.add_argument("--quick", action="store_true", help="small grids (the tests use it)")
-    args = ap.parse_args(argv)
-    out = os.path.join(args.out, "figures")
-    os.makedirs(out, exist_ok=True)
-    from common import contact_sheet, write_png
+    from common import contact_sheet, write_png, figure_args
+    args, out = figure_args(__doc__.splitlines()[0], "figures", "small grids", argv)
     figure2(out, write_png, contact_sheet)
     figure5(out, write_png, contact_sheet)
     figure7(out, write_png, contact_sheet, size=40 if args.quick else 140)
@@ -134,4 +128,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main([a for a in sys.argv[sys.argv.index("--") + 1:]] if "--" in sys.argv else None)
+    main()

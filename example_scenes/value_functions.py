@@ -13,7 +13,6 @@ half-targets, two half-obstacles).
   value_functions/fig12_scores.png  score against t (100 %: the reference policy)
   value_functions/fig12.json        the numbers
 """
-import argparse
 import json
 import os
 import sys
@@ -48,13 +47,8 @@ def top_view(paths, placement, half_width, size=170):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="out")
-    ap.add_argument("--quick", action="store_true", help="fewer particles (the tests use it)")
-    args = ap.parse_args(argv)
-    out = os.path.join(args.out, "value_functions")
-    os.makedirs(out, exist_ok=True)
-    from common import contact_sheet, labelled, module, plot_curves, write_png
+    from common import contact_sheet, labelled, module, plot_curves, write_png, figure_args
+    args, out = figure_args(__doc__.splitlines()[0], "value_functions", "fewer particles", argv)
     vf = module("core.value_functions")
     t0 = time.perf_counter()
     times = (0.0, 0.25, 0.5, 0.75, 1.0) if args.quick else (0.0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875, 1.0)
@@ -86,4 +80,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main([a for a in sys.argv[sys.argv.index("--") + 1:]] if "--" in sys.argv else None)
+    main()

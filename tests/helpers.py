@@ -101,6 +101,17 @@ def zig(*args, cwd=None):
     subprocess.run([sys.executable, "-m", "ziglang", "c++", *args], check=True, capture_output=True, cwd=cwd)
 
 
+def run_native_check(name, folder, pattern):
+    """Build native/tests/<name>.cpp with zig, run it; (return code, stdout, the rows of
+    numbers its lines matching ``pattern`` report)."""
+    import re
+
+    exe = os.path.join(str(folder), name)
+    zig("-O2", "-std=c++17", os.path.join(ROOT, "native", "tests", f"{name}.cpp"), "-o", exe)
+    run = subprocess.run([exe], capture_output=True, text=True)
+    return run.returncode, run.stdout, [tuple(map(float, m)) for m in re.findall(pattern, run.stdout)]
+
+
 
 def shipped_library(zip_path, dest):
     """The native library exactly as a zip ships it (inside its solver wheel)."""

@@ -3,20 +3,13 @@ builds k-d trees over random targets with smooth, rough and partly huge heights 
 3-D, at the origin and shifted by 1e4) and compares every node's bounds with the least
 cost + height over its points for every query point. A bound above a key would let a
 pricing pass miss a violating arc, so the certificate would not be one."""
-import os
-import re
-import subprocess
-
-from helpers import ROOT, zig
+from helpers import run_native_check
 
 
 def test_node_bounds_never_exceed_a_key_and_planes_are_tighter_on_smooth_heights(tmp_path):
-    exe = str(tmp_path / "bound_check")
-    zig("-O2", "-std=c++17", os.path.join(ROOT, "native", "tests", "bound_check.cpp"), "-o", exe)
-    run = subprocess.run([exe], capture_output=True, text=True)
-    rows = [tuple(map(float, m)) for m in re.findall(
-        r"field (\d+) dim (\d+) offset (\S+) checked (\d+) violations (\d+) tighter (\d+)", run.stdout)]
-    assert run.returncode == 0 and len(rows) == 12, run.stdout
+    code, out, rows = run_native_check(
+        "bound_check", tmp_path, r"field (\d+) dim (\d+) offset (\S+) checked (\d+) violations (\d+) tighter (\d+)")
+    assert code == 0 and len(rows) == 12, out
     for field, dim, offset, checked, violations, tighter in rows:
         assert violations == 0
         if field == 0:  # smooth heights: the plane is the tighter bound on most nodes

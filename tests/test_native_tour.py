@@ -2,23 +2,17 @@
 (paths, stars and everything between; blocks of 1 to ~30 tokens) and re-hangs random
 subtrees the way pivots do, checking after every re-hang each node's subtree and potential
 against a naive parent-array tree, the nodes reported as moved, and the blocks' links."""
-import os
-import re
-import subprocess
-
-from helpers import ROOT, zig
+from helpers import run_native_check
 
 
 def test_rehangs_keep_every_subtree_and_potential_of_a_naive_tree(tmp_path):
-    exe = str(tmp_path / "euler_tour_check")
-    zig("-O2", "-std=c++17", os.path.join(ROOT, "native", "tests", "euler_tour_check.cpp"), "-o", exe)
-    run = subprocess.run([exe], capture_output=True, text=True)
-    rows = [tuple(map(int, m)) for m in re.findall(
-        r"tour nodes (\d+) capacity (\d+) rehangs (\d+) mismatches (\d+) blocks (\d+) mergeable (\d+)", run.stdout)]
-    assert run.returncode == 0 and len(rows) == 12, run.stdout
+    code, out, rows = run_native_check(
+        "euler_tour_check", tmp_path,
+        r"tour nodes (\d+) capacity (\d+) rehangs (\d+) mismatches (\d+) blocks (\d+) mergeable (\d+)")
+    assert code == 0 and len(rows) == 12, out
     for nodes, capacity, rehangs, mismatches, blocks, mergeable in rows:
         assert mismatches == 0, (nodes, capacity)
         # The blocks stay few: at most about twice the fewest that could hold the tour.
-        tokens = 3 * nodes - 2
-        cap = capacity or max(32, int((3 * nodes) ** 0.5 / 4))
+        tokens = int(3 * nodes - 2)
+        cap = int(capacity) or max(32, int((3 * nodes) ** 0.5 / 4))
         assert blocks <= 2 * -(-tokens // cap) + 2, (nodes, capacity, blocks)
