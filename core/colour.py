@@ -24,13 +24,17 @@ import zlib
 import numpy as np
 
 from . import checks, defaults, transport
-from .errors import ColourError
+from .errors import ColourError, ResourceError
+from .system import available_memory
 from .progress import Budget
 
 __all__ = ["ColourTransfer", "ColourError", "median_cut", "save_png", "DEFAULT_CLUSTERS"]
 
 DEFAULT_CLUSTERS = defaults.COLOUR_CLUSTERS
 HISTOGRAM_LEVELS = 128  # per channel: 2^21 bins, far finer than 16k clusters
+# Peak memory per pixel of the two images (float64 copies, keys, the sort, the output):
+# 100 B measured on 4k and 8k images (bench/colour.py), with a margin.
+BYTES_PER_PIXEL = 128
 MAX_CLUSTERS = 65536
 
 
@@ -133,8 +137,15 @@ class ColourTransfer:
                  max_seconds=None):
         budget = Budget(progress, cancel, max_seconds, error=ColourError)
         clusters = checks.integer(clusters, "clusters", ColourError, low=1, high=MAX_CLUSTERS)
-        self._source, src_rgb = _as_image(source, "source image")
-        _, ref_rgb = _as_image(reference, "reference image")
+        src_arr, ref_arr = np.asarray(source), np.asarray(reference)
+        pixels = (src_arr.shape[0] * src_arr.shape[1] if src_arr.ndim >= 2 else 0) + \
+            (ref_arr.shape[0] * ref_arr.shape[1] if ref_arr.ndim >= 2 else 0)
+        need, have = pixels * BYTES_PER_PIXEL, available_memory()
+        if have is not None and need > have:
+            raise ResourceError(f"colour transfer of {pixels} pixels needs about {need / 2**30:.1f} GiB, but only "
+                                f"{have / 2**30:.1f} GiB is available; use smaller images")
+        self._source, src_rgb = _as_image(src_arr, "source image")
+        _, ref_rgb = _as_image(ref_arr, "reference image")
         self.shape = self._source.shape
         self._rgb = src_rgb
         budget.report("clustering colours", 0.0, "source")

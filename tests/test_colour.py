@@ -129,3 +129,13 @@ def test_a_one_colour_image_spreads_over_the_reference_clusters():
     nearest = np.abs(out[:, None, :] - ct.reference_centroids[None]).max(axis=2).min(axis=1)
     assert nearest.max() < 1e-12
     assert np.allclose(out.mean(0), ref.reshape(-1, 3).mean(0), atol=0.02)
+
+
+def test_images_larger_than_available_memory_are_refused(monkeypatch):
+    src, ref = gradient_pair()
+    need = (src.shape[0] * src.shape[1] + ref.shape[0] * ref.shape[1]) * colour.BYTES_PER_PIXEL
+    monkeypatch.setattr(colour, "available_memory", lambda: need // 2)
+    with pytest.raises(colour.ResourceError, match=r"of 18432 pixels needs about .* GiB, but only .* GiB"):
+        colour.ColourTransfer(src, ref, clusters=50)
+    monkeypatch.setattr(colour, "available_memory", lambda: need)
+    assert colour.ColourTransfer(src, ref, clusters=50).at(0).shape == src.shape
