@@ -181,6 +181,9 @@ def stipple_table():
             extra = f"; irradiance error {100 * r['irradiance_error']:.3f} %"
         if "min_separation_px" in r:
             extra = f"; min. separation {r['min_separation_px']:.2f} px, {r['collisions']} collisions"
+        if "step_ratio" in r:
+            extra = (f"; a Lloyd step {1000 * r['step_seconds']:.0f} ms, k-d tree baseline "
+                     f"{1000 * r['baseline_step_seconds']:.0f} ms ({r['step_ratio']:.1f}x)")
         return f"{v(r['median'])} (min {v(r['min'])}, {r['runs']} runs){extra}"
 
     for step in steps:
@@ -357,6 +360,15 @@ def summary_table():
         sp = [r["pot_emd"]["seconds"] / r["ours_1t"]["min"] for r in dot["rows"] if r["size"] == 64 and r.get("pot_emd")]
         if sp:
             lines.append(f"| against POT's `emd` on 64² pairs | {min(sp):.0f}–{max(sp):.0f}× faster | DOTmark |")
+    stip = load("stipples_envmaps", "py313") or load("stipples_envmaps", "py311")
+    if stip:
+        rows = [r for r in stip["rows"] if "step_ratio" in r]
+        if rows:
+            lines.append("| stippling (30 Lloyd iterations) | " + "; ".join(
+                f"{r['step'].split(' (')[0].replace(' stipples', '').replace('^2', '²').replace('->', '→')} "
+                f"{r['median']:.1f} s" for r in rows) +
+                f"; a Lloyd step {min(r['step_ratio'] for r in rows):.0f}–{max(r['step_ratio'] for r in rows):.0f}× "
+                "faster than a k-d tree over the pixels | stipples |")
     col = load("colour", "py313") or load("colour", "py311")
     if col:
         rows = {r["method"]: r for r in col["rows"]}

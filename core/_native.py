@@ -14,7 +14,7 @@ _c_double_p = ctypes.POINTER(ctypes.c_double)
 _c_int32_p = ctypes.POINTER(ctypes.c_int32)
 _c_int64_p = ctypes.POINTER(ctypes.c_int64)
 
-ABI_VERSION = 8
+ABI_VERSION = 9
 METRIC_CODES = {"dense": 0, "euclidean": 1, "sphere": 2, "torus": 3}
 STATUS_NAMES = {0: "optimal", 1: "iteration_limit", 2: "time_limit", 3: "cancelled",
                 -1: "input_error", -2: "out_of_memory", -3: "internal_error"}
@@ -108,6 +108,10 @@ def library():
                                       _c_double_p, _c_double_p, ctypes.c_int64, ctypes.c_int64, _c_int64_p, _c_int64_p,
                                       _c_double_p, _c_int64_p, ctypes.c_char_p, ctypes.c_int32]
         lib.di_north_west.restype = ctypes.c_int32
+        lib.di_lloyd_sums.argtypes = [_c_double_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_int32, _c_double_p,
+                                      ctypes.c_int64, ctypes.c_int32, _c_double_p, _c_double_p, _c_double_p,
+                                      _c_double_p, ctypes.c_char_p, ctypes.c_int32]
+        lib.di_lloyd_sums.restype = ctypes.c_int32
         _lib = lib
         return lib
 
@@ -300,3 +304,23 @@ def north_west(cell_a, key_a, mass_a, cell_b, key_b, mass_b, cells):
     raise_for_status(code, err.value.decode("utf-8", "replace"), "north-west rule")
     k = count.value
     return out_a[:k], out_b[:k], out_m[:k]
+
+
+def lloyd_sums(density, supersample, points, threads=0):
+    """One Lloyd step (see di_lloyd_sums): every sample of the (H, W) float64 density goes to
+    its nearest of the (n, 2) points; returns per point the mass it owns and its weighted
+    sums of x and y, and the Lloyd energy."""
+    lib = library()
+    density = np.ascontiguousarray(density, np.float64)
+    points = np.ascontiguousarray(points, np.float64)
+    if density.ndim != 2 or points.ndim != 2 or points.shape[1] != 2:
+        raise InputError(f"Lloyd step: density {density.shape} must be 2-D and points {points.shape} (n, 2)")
+    n = points.shape[0]
+    mass, sx, sy = np.empty(n), np.empty(n), np.empty(n)
+    energy = ctypes.c_double(0.0)
+    err = ctypes.create_string_buffer(512)
+    code = lib.di_lloyd_sums(_ptr(density, ctypes.c_double), density.shape[0], density.shape[1], int(supersample),
+                             _ptr(points, ctypes.c_double), n, int(threads), _ptr(mass, ctypes.c_double),
+                             _ptr(sx, ctypes.c_double), _ptr(sy, ctypes.c_double), ctypes.byref(energy), err, len(err))
+    raise_for_status(code, err.value.decode("utf-8", "replace"), "Lloyd step")
+    return mass, sx, sy, float(energy.value)

@@ -8,7 +8,7 @@ straight lines and never meet (the paths of an optimal quadratic plan do not col
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import checks, defaults, transport
+from . import _native, checks, defaults, transport
 from .errors import ResourceError, StippleError
 from .progress import Budget
 from .system import available_memory
@@ -44,9 +44,9 @@ def density(image, *, gamma=1.0, contrast=1.0, invert=False):
     return dark
 
 
-# Bytes per (supersampled) pixel of a Lloyd iteration: its centre (16), density (8), the
-# k-d query's distance and owner (16) and the weighted sums' temporaries (~24).
-LLOYD_BYTES_PER_PIXEL = 64
+# Bytes per pixel of stippling: the image's float copy and the density's temporaries (the
+# Lloyd steps visit the supersampled samples without storing them).
+LLOYD_BYTES_PER_PIXEL = 48
 
 
 def stipple(image, count=defaults.STIPPLE_COUNT, *, iterations=defaults.LLOYD_ITERATIONS, seed=0, tolerance=0.01, supersample=1, gamma=1.0,
@@ -54,8 +54,8 @@ def stipple(image, count=defaults.STIPPLE_COUNT, *, iterations=defaults.LLOYD_IT
     """Weighted Voronoi stippling (Secord 2002).
 
     Lloyd iterations move each point to the density-weighted centroid of its Voronoi cell
-    (computed over pixel centres with a k-d tree) until the mean move is below
-    ``tolerance`` pixels or ``iterations`` is reached.
+    (exact nearest points of the pixel centres, or of s x s samples a pixel, in the native
+    library) until the mean move is below ``tolerance`` pixels or ``iterations`` is reached.
 
     Parameters
     ----------
@@ -88,34 +88,27 @@ def stipple(image, count=defaults.STIPPLE_COUNT, *, iterations=defaults.LLOYD_IT
     s = checks.integer(supersample, "supersample", StippleError, low=1, high=8)
     if energies is not None and not hasattr(energies, "append"):
         raise StippleError(f"energies must be a list (or None), got {checks.describe(energies)}")
-    rho = density(image, gamma=gamma, contrast=contrast, invert=invert)
-    h, w = rho.shape
-    need, have = h * w * s * s * LLOYD_BYTES_PER_PIXEL, available_memory()
+    image = checks.array(image, "image", StippleError, ndims=(2, 3), finite=False)
+    h, w = image.shape[:2]
+    need, have = h * w * LLOYD_BYTES_PER_PIXEL, available_memory()
     if have is not None and need > have:
-        raise ResourceError(f"stippling a {w}x{h} image (supersample {s}) needs about {need / 2**30:.2f} GiB, "
+        raise ResourceError(f"stippling a {w}x{h} image needs about {need / 2**30:.2f} GiB, "
                             f"but only {have / 2**30:.2f} GiB is available")
-    ys, xs = np.mgrid[0:h * s, 0:w * s]
-    px = np.column_stack([(xs.ravel() + 0.5) / s, (ys.ravel() + 0.5) / s])
-    weight = np.repeat(np.repeat(rho, s, axis=0), s, axis=1).ravel()
-    keep = weight > 0
-    px, weight = px[keep], weight[keep]
+    rho = np.ascontiguousarray(density(image, gamma=gamma, contrast=contrast, invert=invert), np.float64)
     rng = np.random.default_rng(seed)
-    # Initial points: rejection sampling from the density (a pixel by weight, then jitter).
-    cdf = np.cumsum(weight)
-    pick = np.searchsorted(cdf, rng.random(count) * cdf[-1])
-    pts = px[np.minimum(pick, len(px) - 1)] + (rng.random((count, 2)) - 0.5) / s
+    # Initial points: a pixel by its density, then uniform within it.
+    cdf = np.cumsum(rho.ravel())
+    pick = np.minimum(np.searchsorted(cdf, rng.random(count) * cdf[-1], side="right"), rho.size - 1)
+    pts = np.column_stack([pick % w, pick // w]) + rng.random((count, 2))
     for it in range(iterations):
         budget.check("stippling")
-        dist, owner = cKDTree(pts).query(px, workers=-1)
+        mass, sx, sy, energy = _native.lloyd_sums(rho, s, pts)
         if energies is not None:
-            energies.append(float(np.sum(weight * dist ** 2)))
-        mass = np.bincount(owner, weights=weight, minlength=count)
-        cx = np.bincount(owner, weights=weight * px[:, 0], minlength=count)
-        cy = np.bincount(owner, weights=weight * px[:, 1], minlength=count)
-        has = mass > 0
+            energies.append(energy)
+        has = mass > 0  # a point that owns no sample stays where it is
         new = pts.copy()
-        new[has, 0] = cx[has] / mass[has]
-        new[has, 1] = cy[has] / mass[has]
+        new[has, 0] = sx[has] / mass[has]
+        new[has, 1] = sy[has] / mass[has]
         move = float(np.mean(np.linalg.norm(new - pts, axis=1)))
         pts = new
         budget.report("stippling", (it + 1) / max(iterations, 1), f"iteration {it + 1}, mean move {move:.3g} px")
@@ -207,21 +200,28 @@ def greedy_pair(points_a, points_b, seed=0):
     if a.shape != b.shape:
         raise StippleError(f"greedy_pair needs equal counts: {a.shape[0]} and {b.shape[0]} stipples")
     n = len(a)
-    tree = cKDTree(b)
-    free = np.ones(n, bool)
-    perm = np.full(n, -1, np.intp)
     order = np.random.default_rng(seed).permutation(n)
-    for i in order:
-        k = 8
-        while True:  # ends: once k reaches n every point is queried, and a partner is still free
-            _, idx = tree.query(a[i], k=min(k, n))
-            idx = np.atleast_1d(idx)
+    # Everyone's 16 nearest at once; a stipple finding them all taken asks a tree of the
+    # partners still free (rebuilt once a tenth of its points have been taken).
+    near = np.atleast_2d(cKDTree(b).query(a, k=min(16, n))[1].reshape(n, -1)).tolist()
+    free = np.ones(n, bool)
+    left = n
+    pool, tree = np.arange(n), cKDTree(b)
+    perm = np.full(n, -1, np.intp)
+    for i in order.tolist():
+        j = next((j for j in near[i] if free[j]), None)
+        if j is None and 10 * left < 9 * len(pool):
+            pool = np.flatnonzero(free)
+            tree = cKDTree(b[pool])
+        k = 16
+        while j is None:  # ends: the pool holds every free partner, and one is free
+            idx = pool[np.atleast_1d(tree.query(a[i], k=min(k, len(pool)))[1])]
             ok = idx[free[idx]]
-            if ok.size:
-                perm[i] = ok[0]
-                free[ok[0]] = False
-                break
+            j = int(ok[0]) if ok.size else None
             k *= 4
+        perm[i] = j
+        free[j] = False
+        left -= 1
     return perm
 
 

@@ -7,6 +7,7 @@ well-formed call must succeed."""
 import ctypes
 
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from helpers import FUZZ_EXAMPLES
@@ -180,6 +181,34 @@ def test_di_north_west_refuses_what_it_cannot_use(seed, na, nb, cells, slack, sp
     assert code in (0, -1, -2, -3)
     if code == 0:
         assert 0 <= count.value <= capacity and (out_m[:count.value] > 0).all()
+
+
+@settings(max_examples=FUZZ_EXAMPLES)
+@given(st.integers(0, 2**31 - 1), st.integers(-1, 12), st.integers(-1, 12), st.sampled_from([1, 2, 3, 0, -1, 65]),
+       st.integers(-1, 30), st.sampled_from([0, 1, 2, -1, 2000]),
+       st.sampled_from([None, "density", "points", "mass", "sum_x", "sum_y", "energy"]),
+       st.sampled_from([None, np.nan, np.inf, -1.0, 1e13]))
+def test_di_lloyd_sums_refuses_what_it_cannot_use(seed, height, width, supersample, count, threads, null, spoil):
+    rng = np.random.default_rng(seed)
+    h, w, n = max(height, 0), max(width, 0), max(count, 0)
+    arrays = {"density": rng.random(h * w), "points": rng.uniform(-2, 14, 2 * n),
+              "mass": np.full(n, -7.0), "sum_x": np.full(n, -7.0), "sum_y": np.full(n, -7.0), "energy": np.full(1, -7.0)}
+    target = arrays["density" if rng.random() < 0.5 else "points"]
+    if spoil is not None and target.size:
+        target[rng.integers(target.size)] = spoil
+    if null is not None:
+        arrays[null] = None
+    err = ctypes.create_string_buffer(256)
+    code = LIB.di_lloyd_sums(ptr(arrays["density"], DOUBLE), height, width, supersample, ptr(arrays["points"], DOUBLE),
+                             count, threads, ptr(arrays["mass"], DOUBLE), ptr(arrays["sum_x"], DOUBLE),
+                             ptr(arrays["sum_y"], DOUBLE), ptr(arrays["energy"], DOUBLE), err, 256)
+    assert code in (0, -1, -2, -3)
+    if code == 0:  # every sample's density is owned by one point
+        total = arrays["density"].sum() * supersample ** 2
+        assert arrays["mass"].sum() == pytest.approx(total) and arrays["energy"][0] >= 0
+        assert np.isfinite(arrays["sum_x"]).all() and np.isfinite(arrays["sum_y"]).all()
+    else:
+        assert err.value, "a refusal names its reason"
 
 
 def test_control_accessors_accept_a_null_control():

@@ -4,7 +4,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
-from displacement_interpolation.core import stipple as st
+from displacement_interpolation.core import _native, stipple as st
 
 
 def shapes(n=256):
@@ -34,6 +34,59 @@ def test_stipples_count_inside_denser_where_darker_and_deterministic():
     assert energies[-1] < energies[0]
     assert np.array_equal(pts, st.stipple(a, 2000, iterations=15, seed=4))
     assert not np.array_equal(pts, st.stipple(a, 2000, iterations=15, seed=5))
+
+
+def lloyd_oracle(rho, s, pts):
+    """The Lloyd step the slow way: every sample listed, its nearest point from a k-d tree."""
+    h, w = rho.shape
+    ys, xs = np.mgrid[0:h * s, 0:w * s]
+    px = np.column_stack([(xs.ravel() + 0.5) / s, (ys.ravel() + 0.5) / s])
+    weight = np.repeat(np.repeat(rho, s, 0), s, 1).ravel()
+    px, weight = px[weight > 0], weight[weight > 0]
+    dist, owner = cKDTree(pts).query(px)
+    n = len(pts)
+    return (np.bincount(owner, weight, n), np.bincount(owner, weight * px[:, 0], n),
+            np.bincount(owner, weight * px[:, 1], n), float(np.sum(weight * dist ** 2)))
+
+
+def test_lloyd_step_is_the_exact_nearest_point_partition(rng):
+    """The native step against listing every sample: random images with empty regions,
+    supersampling 1-3, points inside, outside the image and in a 0.01-px cluster; the same
+    sums to the last bits whatever the thread count."""
+    for trial in range(24):
+        h, w = (int(v) for v in rng.integers(1, 70, 2))
+        s, n = int(rng.integers(1, 4)), int(rng.integers(1, 300))
+        rho = rng.random((h, w)) * (rng.random((h, w)) > rng.random())
+        rho[rng.integers(h), rng.integers(w)] = 1.0
+        kind = trial % 3
+        pts = (rng.random((n, 2)) * [w, h] if kind == 0 else
+               rng.random((n, 2)) * [3 * w, 3 * h] - [w, h] if kind == 1 else
+               rng.random((n, 2)) * 0.01 + [0.1 * w, 0.9 * h])
+        got = _native.lloyd_sums(rho, s, pts, threads=1)
+        want = lloyd_oracle(rho, s, pts)
+        for g, r in zip(got[:3], want[:3]):
+            np.testing.assert_allclose(g, r, rtol=1e-12, atol=1e-9)
+        assert got[3] == pytest.approx(want[3], rel=1e-10)
+        for threads in (2, 3):
+            again = _native.lloyd_sums(rho, s, pts, threads=threads)
+            assert all(np.array_equal(x, y) for x, y in zip(got, again))
+
+
+def test_lloyd_step_gives_ties_to_the_lowest_index():
+    """A lattice of points with every sample on cell borders tied, and repeated points: each
+    sample goes to the lowest-indexed nearest point (as argmin over all points), a repeat owns
+    nothing, and the masses add up to the image's."""
+    pts = np.array([[x, y] for y in range(0, 41, 4) for x in range(0, 41, 4)], float)
+    pts = np.concatenate([pts[::-1], pts[:20]])
+    mass, _, _, _ = _native.lloyd_sums(np.ones((40, 40)), 2, pts)
+    ys, xs = np.mgrid[0:80, 0:80]
+    samples = np.column_stack([(xs.ravel() + 0.5) / 2, (ys.ravel() + 0.5) / 2])
+    owner = (((samples[:, None, :] - pts[None]) ** 2).sum(-1)).argmin(1)
+    assert np.array_equal(mass, np.bincount(owner, minlength=len(pts)).astype(float))
+    assert (mass[-20:] == 0).all() and mass.sum() == 80 * 80
+    # Samples exactly half way between two points (x = 2.5 between 2 and 3 at s = 1).
+    mass, _, _, _ = _native.lloyd_sums(np.ones((1, 5)), 1, np.array([[3.0, 0.5], [2.0, 0.5]]))
+    assert mass.tolist() == [3.0, 2.0]  # the tied sample at 2.5 goes to point 0
 
 
 def test_pairing_is_optimal_and_collision_free_greedy_is_not():

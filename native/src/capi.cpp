@@ -9,12 +9,13 @@
 
 #include "costs.hpp"
 #include "gauss.hpp"
+#include "lloyd.hpp"
 #include "multiscale.hpp"
 #include "network_simplex.hpp"
 
 #include "capi.h"
 
-int32_t di_abi_version() { return 8; }
+int32_t di_abi_version() { return 9; }
 
 void* di_control_new() { return new (std::nothrow) di::Control(); }
 void di_control_free(void* c) { delete static_cast<di::Control*>(c); }
@@ -264,5 +265,27 @@ int32_t di_north_west(int64_t na, const int64_t* cell_a, const double* key_a, co
     for (int64_t i = 0; i < na; ++i) require(cell_a[i] >= 0 && cell_a[i] < cells, "north-west rule: a cell index of list A is out of range");
     for (int64_t j = 0; j < nb; ++j) require(cell_b[j] >= 0 && cell_b[j] < cells, "north-west rule: a cell index of list B is out of range");
     *count = di::north_west_cells(na, cell_a, key_a, mass_a, nb, cell_b, key_b, mass_b, cells, out_a, out_b, out_mass);
+  });
+}
+
+int32_t di_lloyd_sums(const double* density, int64_t height, int64_t width, int32_t supersample, const double* points,
+                      int64_t count, int32_t threads, double* mass, double* sum_x, double* sum_y, double* energy,
+                      char* error, int32_t error_size) {
+  return guarded("the Lloyd step", error, error_size, [&] {
+    require(height >= 1 && width >= 1, "Lloyd step: the image must be at least 1 x 1 pixels");
+    require(height <= (int64_t(1) << 34) / width, "Lloyd step: the image has more than 2^34 pixels");
+    require(supersample >= 1 && supersample <= 64, "Lloyd step: supersample must be from 1 to 64");
+    require(height * supersample <= (int64_t(1) << 31) && width * supersample <= (int64_t(1) << 31),
+            "Lloyd step: more than 2^31 samples along a side");
+    require(count >= 1 && count <= INT32_MAX, "Lloyd step: the point count must be from 1 to 2^31 - 1");
+    require(threads >= 0 && threads <= 1024, "Lloyd step: threads must be from 0 to 1024");
+    require(mass && sum_x && sum_y && energy, "Lloyd step: an output array is missing (null pointer)");
+    require_values(density, height * width, "Lloyd step: density", true);
+    require_values(points, count * 2, "Lloyd step: points");
+    for (int64_t k = 0; k < count * 2; ++k)
+      require(std::fabs(points[k]) <= 1e12, "Lloyd step: point coordinates must be within +-1e12");
+    di::LloydSums out{mass, sum_x, sum_y, 0.0};
+    di::lloyd_sums(density, height, width, supersample, points, count, threads, out);
+    *energy = out.energy;
   });
 }

@@ -96,7 +96,8 @@ struct di_gauss_request {
   int32_t channels;         /* weights per kernel, 1 to 16; out holds points * channels */
 };
 
-/* 8 for this layout of di_request/di_result/di_gauss_request, di_kd_cells and di_north_west;
+/* 9 for this layout of di_request/di_result/di_gauss_request, di_kd_cells, di_north_west and
+ * di_lloyd_sums;
  * callers check it first. */
 DI_API int32_t di_abi_version(void);
 
@@ -137,6 +138,19 @@ DI_API int32_t di_north_west(int64_t na, const int64_t* cell_a, const double* ke
                              int64_t nb, const int64_t* cell_b, const double* key_b, const double* mass_b,
                              int64_t cells, int64_t capacity, int64_t* out_a, int64_t* out_b, double* out_mass,
                              int64_t* count, char* error, int32_t error_size);
+
+/* One Lloyd step of weighted Voronoi stippling: each sample of a height x width density
+ * image (row-major, finite, >= 0; `supersample` x `supersample` samples a pixel, 1 to 64, at
+ * ((c + 0.5) / s, (r + 0.5) / s) in pixel units for sample column c and row r, weighted by
+ * its pixel's density) goes to its nearest of `count` points (count * 2 values, x then y,
+ * finite, |value| <= 1e12; the lowest index wins a tie). Writes, per point, the density it
+ * owns (mass), the density-weighted sums of its samples' x and y (sum_x, sum_y; the centroid
+ * is sum / mass), and into *energy the sum of density x squared distance. Exact, and the same
+ * for any thread count (0: all hardware threads). height * width <= 2^34 pixels and
+ * height * s, width * s <= 2^31. 0, or DI_INPUT_ERROR / DI_OUT_OF_MEMORY with a message. */
+DI_API int32_t di_lloyd_sums(const double* density, int64_t height, int64_t width, int32_t supersample,
+                             const double* points, int64_t count, int32_t threads, double* mass, double* sum_x,
+                             double* sum_y, double* energy, char* error, int32_t error_size);
 
 #ifdef __cplusplus
 }
