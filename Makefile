@@ -23,7 +23,7 @@ help:
 	@echo "make demo       set up and render the example scenes into out/"
 	@echo "make extension  build the installable Blender extension zips (one per platform) into dist/"
 	@echo "make bench      run the benchmarks in both environments (bench/results/, README tables)"
-	@echo "make sanitize   build the solver with ASan+UBSan, fuzz its C API and run the transport tests"
+	@echo "make sanitize   build the solver with ASan+UBSan, fuzz its C API and run the transport and stipple tests"
 	@echo "make fuzz       the long, randomised solver fuzz (not part of make test)"
 	@echo "make docs       the library reference as HTML (pdoc) in build/docs"
 	@echo "make readme-images  copy make demo's headline renders into docs/images"
@@ -85,7 +85,7 @@ sanitize: .venv/py311/.installed
 	.venv/py311/bin/pip install -q --force-reinstall --no-deps build/sanitize/wheels/*.whl
 	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)" ASAN_OPTIONS=detect_leaks=0 \
 	  DI_FUZZ_EXAMPLES=$(SANITIZE_EXAMPLES) .venv/py311/bin/python -m pytest -q tests/test_native_fuzz.py \
-	  tests/test_transport.py tests/test_transport_fuzz.py tests/test_transport_scale.py tests/test_robustness.py \
+	  tests/test_transport.py tests/test_transport_fuzz.py tests/test_transport_scale.py tests/test_robustness.py tests/test_stipple.py \
 	  -k "not 20k and not time_limit and not progress_callback and not ctrl_c"; rc=$$?; \
 	.venv/py311/bin/pip install -q --force-reinstall --no-deps build/wheels/displacement_interpolation_native-*manylinux*.whl; \
 	exit $$rc

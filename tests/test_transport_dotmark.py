@@ -43,6 +43,28 @@ def test_shapes_have_many_zero_bins_and_certify():
     certified(res, a, b, pts, pts)
 
 
+def eight_bit(img):
+    """As DOTmark stores its images: 0-255 grey levels (many equal masses, zeros where dark),
+    with a black border (whole rows and columns of zero bins)."""
+    side = int(round(np.sqrt(img.size)))
+    q = np.round(255 * img / img.max()).reshape(side, side)
+    q[:6], q[:, :6] = 0, 0
+    return (q / q.sum()).ravel()
+
+
+@pytest.mark.parametrize("kind", ["WhiteNoise", "CauchyDensity", "Shapes", "GRFrough"])
+def test_eight_bit_pairs_certified_at_96(kind):
+    """The 512^2 instances' traits at 96^2: 8-bit masses (thousands of exact ties in mass on
+    top of the lattice's ties in cost), zero bins and empty rows, and the multiscale start
+    five levels deep; the plan and duals certified over all 85 million pairs."""
+    pts, a, b = dotmark.problem(kind, 96)
+    a, b = eight_bit(a), eight_bit(b)
+    assert np.unique(a).size <= 256 and (a == 0).sum() >= 96 * 6 * 2 - 36
+    res = tr.solve(a, b, pts, pts)
+    assert res.warm_started
+    certified(res, a, b, pts, pts)
+
+
 def test_20k_random_masses_certified(rng):
     n = 20000
     x, y, a, b = random_masses(rng, n, n, 0.01)
