@@ -58,9 +58,14 @@ native: $(WHEEL_STAMP)
 
 setup: $(foreach v,$(VENVS),.venv/$(v)/.installed)
 
-test: setup
-	.venv/py311/bin/python -m pytest -q $(PYTEST_ARGS) tests
-	.venv/py313/bin/python -m pytest -q $(PYTEST_ARGS) tests
+# The times of a run (setup, each suite, the slowest tests) are kept in build/test-results/:
+# `python3 tools/test_times.py` prints them (and with --readme writes README's block).
+test:
+	@mkdir -p build/test-results && date +%s > build/test-results/started
+	$(MAKE) setup
+	.venv/py311/bin/python -m pytest -q $(PYTEST_ARGS) --junitxml=build/test-results/py311.xml tests
+	.venv/py313/bin/python -m pytest -q $(PYTEST_ARGS) --junitxml=build/test-results/py313.xml tests
+	@date +%s > build/test-results/finished
 
 demo: setup
 	.venv/py313/bin/python example_scenes/run_all.py --out out

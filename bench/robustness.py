@@ -53,7 +53,7 @@ def time_limit_case(rng):
 
 
 MEMORY_CHILD = """
-import sys, numpy as np
+import sys, time, numpy as np
 sys.path.insert(0, {bench!r})
 from common import measure
 from displacement_interpolation.core import transport as tr
@@ -61,8 +61,12 @@ n = int(sys.argv[1])
 rng = np.random.default_rng(7)
 x, y = rng.random((n, 2)), rng.random((n, 2))
 a, b = rng.random(n) + 0.1, rng.random(n) + 0.1
-res, secs, peak = measure(tr.solve, a / a.sum(), b / b.sum(), x, y)
-print("RESULT", n, secs, peak, tr.memory_estimate(n, n, 2) / 2**20, flush=True)
+a, b = a / a.sum(), b / b.sum()
+res, secs, peak = measure(tr.solve, a, b, x, y)
+t0 = time.perf_counter()
+cert = tr.verify(res, a, b, x, y)  # over all n * n pairs, after the measured solve
+print("RESULT", n, secs, peak, tr.memory_estimate(n, n, 2) / 2**20, int(cert.ok), cert.dual_violation,
+      time.perf_counter() - t0, flush=True)
 """
 
 
@@ -75,9 +79,11 @@ def memory_rows(sizes):
         line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT")]
         if not line:
             raise SystemExit(out.stdout[-2000:] + out.stderr[-2000:])
-        _, _, secs, peak, estimate = line[0].split()
-        rows.append({"n": n, "seconds": float(secs), "peak_mb": float(peak), "estimate_mb": float(estimate)})
-        print(f"memory {n}: peak {float(peak):.0f} MB, estimate {float(estimate):.0f} MB ({float(secs):.1f} s)",
+        _, _, secs, peak, estimate, ok, violation, check_secs = line[0].split()
+        rows.append({"n": n, "seconds": float(secs), "peak_mb": float(peak), "estimate_mb": float(estimate),
+                     "certified": ok == "1", "dual_violation": float(violation), "check_seconds": float(check_secs)})
+        print(f"memory {n}: peak {float(peak):.0f} MB, estimate {float(estimate):.0f} MB ({float(secs):.1f} s), "
+              f"certified {ok == '1'} (dual violation {float(violation):.1e}, checked in {float(check_secs):.1f} s)",
               flush=True)
     return rows
 
@@ -99,6 +105,7 @@ def main():
     limit = time_limit_case(rng)
     print(f"{limit['case']}: {limit['outcome']} after {limit['seconds']:.2f} s", flush=True)
     memory = memory_rows(args.memory_sizes)
+    failed += [f"random masses {m['n']} a side" for m in memory if not m["certified"]]
     write_json("robustness", {"rows": rows, "time_limit": limit, "memory": memory})
     if failed or limit["outcome"] != "time limit":
         raise SystemExit(f"failed: {failed or limit}")

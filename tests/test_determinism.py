@@ -14,6 +14,19 @@ def test_transport_plans_are_identical_across_runs(rng):
     assert r1.cost == r2.cost and r1.iterations == r2.iterations
 
 
+def test_plans_are_identical_for_any_thread_count(rng):
+    """Large enough (12k sources) that the block searches are shared with a second thread:
+    the pivots, plan and duals are the one-thread solve's to the last bit."""
+    x, y = rng.random((12000, 2)), rng.random((12000, 2))
+    a, b = rng.random(12000), rng.random(12000)
+    a, b = a / a.sum(), b / b.sum()
+    one, two, three = (tr.solve(a, b, x, y, threads=t) for t in (1, 2, 3))
+    for r in (two, three):
+        for f in ("source", "target", "mass", "u", "v"):
+            assert np.array_equal(getattr(one, f), getattr(r, f))
+        assert (r.cost, r.iterations, r.rounds) == (one.cost, one.iterations, one.rounds)
+
+
 def test_lights_and_their_paths_are_identical(rng):
     img = rng.random((64, 128, 3)) ** 8 * 50
     l1, l2 = em.extract_lights(img, 40), em.extract_lights(img, 40)

@@ -33,7 +33,9 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <stdexcept>
+#include <system_error>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -90,6 +92,10 @@ class TransportSimplex {
   // violating pair.
   Status run() {
     start_ = std::chrono::steady_clock::now();
+    struct EndPartner {  // no partner spins on after run() returns, however it returns
+      std::unique_ptr<ScanPartner<TransportSimplex>>& partner;
+      ~EndPartner() { partner.reset(); }
+    } end_partner{partner_};
     for (;;) {
       if (ctl_) ctl_->phase.store(rounds_ == 0 ? 1 : 3);
       if (rounds_ > 0) recompute_potentials();
@@ -103,6 +109,13 @@ class TransportSimplex {
       if (ctl_) ctl_->phase.store(2);
       event_pricing_ = rounds_ > 1 && pass_.few_violators();
       if (event_pricing_) events_.start(list_, mt_, pass_.violators());
+      // Block-search rounds of large problems share each search with a second thread.
+      if (!event_pricing_ && threads_ > 1 && ns_ >= kPartnerMinSources) {
+        try {
+          partner_.reset(new ScanPartner<TransportSimplex>(*this));
+        } catch (const std::system_error&) {  // no thread to be had: the searches go on alone
+        }
+      }
       for (int64_t entry; (entry = find_entering_arc()) >= 0;) {
         pivot(list_.source_of(entry), list_.target[entry], list_.cost[entry]);
         ++iterations_;
@@ -115,6 +128,7 @@ class TransportSimplex {
           if (out_of_time()) return TIME_LIMIT;
         }
       }
+      partner_.reset();
     }
     recompute_potentials();
     if (ctl_) ctl_->iterations.store(iterations_), ctl_->phase.store(4);
@@ -170,6 +184,11 @@ class TransportSimplex {
   BlockSearchPricing blocks_;
   EventPricing events_;
   bool event_pricing_ = false;  // this round's rule
+  // The scan partner of this round's block searches (large problems, two or more
+  // threads): it joins a search after the first kAloneSources.
+  static constexpr int32_t kPartnerMinSources = 4096;
+  static constexpr int32_t kAloneSources = 4;
+  std::unique_ptr<ScanPartner<TransportSimplex>> partner_;
   BlockedEulerTour tour_;
 
   bool out_of_time() const {
@@ -223,10 +242,19 @@ class TransportSimplex {
 
   int64_t find_entering_arc() {
     auto best_in_list = [this](int32_t i) { return best_in_list_of(i); };
-    return event_pricing_ ? events_.find_entering_arc(list_, blocks_, best_in_list)
-                          : blocks_.find_entering_arc(list_, best_in_list);
+    if (event_pricing_) return events_.find_entering_arc(list_, blocks_, best_in_list);
+    // A search that prices more than a few sources is shared with the partner (the same
+    // arc either way).
+    if (partner_) {
+      const int64_t entry = blocks_.find_entering_arc_shared(list_, best_in_list, *partner_, kAloneSources);
+      if (partner_->unhelpful()) partner_.reset();  // the other core is busy: go on alone
+      return entry;
+    }
+    return blocks_.find_entering_arc(list_, best_in_list);
   }
-  // The most violating arc of source i's list, or -1.
+
+ public:
+  // The most violating arc of source i's list, or -1 (read-only: the scan partner calls it).
   int64_t best_in_list_of(int32_t i) const {
     const double pu = tour_.potential(i), mu = magnitude_[i], drift = 2.0 * drift_;
     const size_t first = list_.first(i);
@@ -242,6 +270,7 @@ class TransportSimplex {
     return best_entry;
   }
 
+ private:
   // Where the tree paths from s and t meet: climb from both ends at once, each marking its
   // way, until one meets the other's path (no depths to keep up to date).
   int32_t find_join(int32_t s, int32_t t) {

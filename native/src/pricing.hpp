@@ -3,9 +3,23 @@
 // best_in_list(i) returns the position of source i's most violating listed arc, or -1.
 #pragma once
 
+#include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
+#include <thread>
 #include <vector>
+
+#if defined(__x86_64__) || defined(_M_X64) || defined(__i386__)
+#include <immintrin.h>
+#define DI_SPIN_PAUSE() _mm_pause()
+#elif defined(__aarch64__)
+#define DI_SPIN_PAUSE() asm volatile("yield")
+#else
+#define DI_SPIN_PAUSE() ((void)0)
+#endif
 
 namespace di {
 
@@ -43,6 +57,24 @@ class BlockSearchPricing {
     }
     return -1;
   }
+  // The same search with a second thread (`partner`, see ScanPartner) sharing it after
+  // the first `alone` sources: the same entering arc, in about half the time when a
+  // search has many sources to price.
+  template <class BestInList, class Partner>
+  int64_t find_entering_arc_shared(const Shortlist& list, BestInList best_in_list, Partner& partner, int32_t alone) {
+    if (list.empty()) return -1;
+    const int32_t n = list.sources;
+    for (int32_t seen = 0; seen < std::min(alone, n); ++seen) {
+      const int64_t entry = best_in_list(next_source_);
+      advance(list);
+      if (entry >= 0) return entry;
+    }
+    if (alone >= n) return -1;
+    const auto found = partner.first_eligible(next_source_, n - alone, n);
+    const int64_t step = found.entry >= 0 ? found.offset + 1 : n - alone;  // none: a whole cycle, back to the start
+    next_source_ = static_cast<int32_t>((static_cast<int64_t>(next_source_) + step) % n);
+    return found.entry;
+  }
   // The source the next search starts from, and a step past it (the event rule's sweeps
   // continue from the same place).
   int32_t next_source() const { return next_source_; }
@@ -52,6 +84,101 @@ class BlockSearchPricing {
 
  private:
   int32_t next_source_ = 0;
+};
+
+// Two threads pricing one block search: from `start`, the pivoting thread prices the
+// sources at even offsets and the partner those at odd offsets, each stopping at its first
+// eligible source or once it is past the other's; the search's answer is the first of the
+// two, which is the serial search's answer (the first source in scan order with an
+// eligible arc). Both threads only read while they search (lists, potentials), and
+// first_eligible returns only once the partner has stopped, so the pivot that follows
+// changes nothing the partner reads: no data is shared but the atomics below. Between
+// searches the partner spins (the pivots are microseconds apart); it lives for one round.
+template <class Owner>
+class ScanPartner {
+ public:
+  struct Found {
+    int64_t offset;  // from start, in scan order
+    int64_t entry;   // the shortlist entry that enters, or -1 (no eligible source)
+  };
+  explicit ScanPartner(const Owner& owner) : owner_(owner), thread_([this] { serve(); }) {}
+  ScanPartner(const ScanPartner&) = delete;
+  ScanPartner& operator=(const ScanPartner&) = delete;
+  ~ScanPartner() {
+    quit_.store(true, std::memory_order_relaxed);
+    epoch_.fetch_add(1, std::memory_order_release);
+    thread_.join();
+  }
+
+  // The first eligible of the `count` sources from `start` on (wrapping at `sources`).
+  Found first_eligible(int32_t start, int32_t count, int32_t sources) {
+    start_ = start, count_ = count, sources_ = sources;
+    partner_found_.store(kNone, std::memory_order_relaxed);
+    mine_found_.store(kNone, std::memory_order_relaxed);
+    const int64_t epoch = epoch_.fetch_add(1, std::memory_order_release) + 1;
+    Found mine{kNone, -1};
+    for (int64_t k = 0; k < count; k += 2) {
+      if (k > partner_found_.load(std::memory_order_acquire)) break;
+      const int64_t entry = owner_.best_in_list_of(wrap(k));
+      if (entry >= 0) {
+        mine = {k, entry};
+        break;
+      }
+    }
+    mine_found_.store(mine.offset, std::memory_order_relaxed);
+    // The partner stops within one source's pricing of seeing mine_found_, unless it was
+    // not running (another program, or thread, had its core): such waits are counted.
+    ++searches_;
+    for (int64_t spins = 1; done_.load(std::memory_order_acquire) != epoch; ++spins) {
+      DI_SPIN_PAUSE();
+      if (spins % 1024 == 0 && spins / 1024 == 1) waiting_since_ = std::chrono::steady_clock::now();
+      if (spins % 1024 == 0 && spins / 1024 > 1 && !stall_counted_ &&
+          std::chrono::steady_clock::now() - waiting_since_ > std::chrono::microseconds(kPatienceMicroseconds))
+        ++stalls_, stall_counted_ = true;
+    }
+    stall_counted_ = false;
+    const int64_t theirs = partner_found_.load(std::memory_order_relaxed);
+    if (theirs < mine.offset) return {theirs, partner_entry_};
+    return mine;
+  }
+
+  // True when searches keep waiting for the partner (its core is wanted elsewhere): more
+  // than one search in 32 waited longer than kPatienceMicroseconds.
+  bool unhelpful() const { return stalls_ >= 4 && stalls_ * 32 > searches_; }
+
+ private:
+  static constexpr int64_t kNone = std::numeric_limits<int64_t>::max();
+  static constexpr int kPatienceMicroseconds = 200;  // a search prices a source in ~0.2 us
+  int64_t searches_ = 0, stalls_ = 0;
+  bool stall_counted_ = false;
+  std::chrono::steady_clock::time_point waiting_since_;
+  const Owner& owner_;
+  int32_t start_ = 0, count_ = 0, sources_ = 0;  // written before epoch_ is raised
+  int64_t partner_entry_ = -1;       // written before partner_found_
+  std::atomic<int64_t> epoch_{0}, done_{0}, partner_found_{kNone}, mine_found_{kNone};
+  std::atomic<bool> quit_{false};
+  std::thread thread_;
+
+  int32_t wrap(int64_t k) const { return static_cast<int32_t>((start_ + k) % sources_); }
+
+  void serve() {
+    for (int64_t seen = 0;;) {
+      int64_t epoch;
+      while ((epoch = epoch_.load(std::memory_order_acquire)) == seen) DI_SPIN_PAUSE();
+      seen = epoch;
+      if (quit_.load(std::memory_order_relaxed)) return;
+      for (int64_t k = 1; k < count_; k += 2) {
+        if (k > mine_found_.load(std::memory_order_relaxed)) break;
+        const int64_t entry = owner_.best_in_list_of(wrap(k));
+        if (entry >= 0) {
+          partner_entry_ = entry;
+          partner_found_.store(k, std::memory_order_release);
+          break;
+        }
+      }
+      done_.store(seen, std::memory_order_release);
+    }
+  }
 };
 
 // Event pricing, for the last rounds, where a pricing pass finds only a few violating
