@@ -86,12 +86,13 @@ DOTMARK_ANCHORS = ("Published for comparison (their machines, not measured here)
 
 
 def dotmark_table():
-    data = load("dotmark", "py311")
+    # Python 3.13 first (the sizes only run there, 96² with POT and 512², are in it), 3.11 beside.
+    data = load("dotmark", "py313") or load("dotmark", "py311")
     if data is None:
         return "(no results yet: run `make bench`)"
-    other = {(r["class"], r["size"], r.get("seed", 0)): r for r in (load("dotmark", "py313") or {}).get("rows", [])}
+    other = {(r["class"], r["size"], r.get("seed", 0)): r for r in (load("dotmark", "py311") or {}).get("rows", [])}
     lines = ["| class | n × n | zero bins | ours 1 thread s | ours 2 threads s | pivots | rounds | cert | POT `emd` s "
-             "| speed-up (1 thread) | cost rel. diff | 3.13: 1 / 2 threads s |",
+             "| speed-up (1 thread) | cost rel. diff | 3.11: 1 / 2 threads s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in data["rows"]:
         if r.get("seed", 0):
@@ -121,12 +122,12 @@ def dotmark_table():
         alt_rows = [x for x in (other.get((r["class"], size, r["seed"])) for r in extra) if x]
         alt_worst = max(alt_rows, key=lambda r: r["ours_1t"]["min"]) if alt_rows else None
         extra_text = (f"\n\nMore pairs per class at {size}² (seeds {', '.join(map(str, seeds))}; ours, 1 thread, s; "
-                      f"3.13 in brackets): " + "; ".join(per_class) +
+                      f"3.11 in brackets): " + "; ".join(per_class) +
                       f". Slowest: {worst['class']} seed {worst['seed']}, {sec(worst['ours_1t']['min'])} s" +
-                      (f" (3.13: {alt_worst['class']} seed {alt_worst['seed']}, {sec(alt_worst['ours_1t']['min'])} s)"
+                      (f" (3.11: {alt_worst['class']} seed {alt_worst['seed']}, {sec(alt_worst['ours_1t']['min'])} s)"
                        if alt_worst else "") + ".")
     runs = max(r["ours_1t"]["runs"] for r in data["rows"] if r["size"] <= 128)
-    return "\n".join(lines) + f"\n\nFrom {provenance(data, 'dotmark-py311.json')}; ours the min of {runs} runs up to 128², taken round-robin over the pairs of a size (a slow spell of the machine then costs every pair one run), one run at 256²; POT one run" + \
+    return "\n".join(lines) + f"\n\nFrom {provenance(data, 'dotmark-py313.json')}; ours the min of {runs} runs up to 128², taken round-robin over the pairs of a size (a slow spell of the machine then costs every pair one run), one run from 256²; POT one run" + \
         (". Certificate failures: " + "; ".join(failures) if failures else ", every certificate checked.") + \
         extra_text + "\n\n" + DOTMARK_ANCHORS
 
@@ -350,16 +351,25 @@ def summary_table():
         lines.append(f"| Moving Sky, a pair of maps | fit + transport {b['fit_seconds']:.1f} s, a layer "
                      f"{1000 * (b['layer_seconds'] + b['write_seconds']):.0f} ms; motion {b['spacing_deg']:.1f}°; "
                      f"a 4k skyline's detail kept at {min(sky['skyline']['correlation']):.3f} correlation | Moving Sky |")
-    dot = load("dotmark", "py311")
+    dot = load("dotmark", "py313") or load("dotmark", "py311")
     if dot:
-        for size in (128, 256):
-            t = [r["ours_1t"]["min"] for r in dot["rows"] if r["size"] == size]
-            if t:
-                lines.append(f"| exact transport, DOTmark-style {size}² pairs (every class) | {min(t):.2f}–{max(t):.2f} s "
-                             f"on one thread, certified | DOTmark |")
-        sp = [r["pot_emd"]["seconds"] / r["ours_1t"]["min"] for r in dot["rows"] if r["size"] == 64 and r.get("pot_emd")]
-        if sp:
-            lines.append(f"| against POT's `emd` on 64² pairs | {min(sp):.0f}–{max(sp):.0f}× faster | DOTmark |")
+        for size in (128, 256, 512):
+            rows = [r for r in dot["rows"] if r["size"] == size and "seed" not in r]
+            if rows:
+                t1 = [r["ours_1t"]["min"] for r in rows]
+                t2 = [r["ours_2t"]["min"] for r in rows]
+                peak = max(max(r["ours_1t"]["peak_mb"], r["ours_2t"]["peak_mb"]) for r in rows)
+                lines.append(f"| exact transport, DOTmark-style {size}² pairs (every class) | {min(t1):.2f}–{max(t1):.2f} s "
+                             f"on one thread, {min(t2):.2f}–{max(t2):.2f} s on two; certified; peak "
+                             f"{peak / 1024:.2f} GB | DOTmark |" if size == 512 else
+                             f"| exact transport, DOTmark-style {size}² pairs (every class) | {min(t1):.2f}–{max(t1):.2f} s "
+                             f"on one thread, {min(t2):.2f}–{max(t2):.2f} s on two; certified | DOTmark |")
+        for size in (64, 96):
+            sp = [r["pot_emd"]["seconds"] / r["ours_1t"]["min"] for r in dot["rows"]
+                  if r["size"] == size and r.get("pot_emd") and "seed" not in r]
+            if sp:
+                lines.append(f"| against POT's `emd` on {size}² pairs | {min(sp):.0f}–{max(sp):.0f}× faster (one thread) "
+                             f"| DOTmark |")
     stip = load("stipples_envmaps", "py313") or load("stipples_envmaps", "py311")
     if stip:
         rows = [r for r in stip["rows"] if "step_ratio" in r]
@@ -393,8 +403,9 @@ def summary_table():
                 lines.append(f"| {case} | {rows[case]['seconds']:.2f} s | what users bring |")
         big = [m for m in rob.get("memory", []) if m["n"] >= 1000000]
         if big:
+            cert = ", certified over all 10¹² pairs" if big[0].get("certified") else ""
             lines.append(f"| random masses, 1,000,000 a side | {big[0]['seconds']:.0f} s, {big[0]['peak_mb'] / 1024:.2f} GB "
-                         f"peak | what users bring |")
+                         f"peak{cert} | what users bring |")
     return "\n".join(lines) + "\n\nFrom `bench/results/` (`make bench`); the tables behind each line are in " \
         "[docs/benchmarks.md](docs/benchmarks.md)."
 
