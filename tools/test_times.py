@@ -40,7 +40,7 @@ def read(results):
     return suites, stamps
 
 
-def summary(suites, stamps):
+def summary(suites, stamps, note=""):
     if not suites:
         return "(no test results yet: run `make test`)"
     parts = []
@@ -53,16 +53,17 @@ def summary(suites, stamps):
         parts.append(f"the {SUITES[env]} suite {minutes(s['seconds'])} ({s['tests']} tests, {s['failures']} failed, "
                      f"{s['skipped']} skipped; slowest: {slow})")
     return ("Test times of the last clean-clone run on this 2-core machine (pip's download cache warm, "
-            "nothing else built): " + "; ".join(parts) +
-            ". From `build/test-results/` (`make test`; `python3 tools/test_times.py --readme README.md`).")
+            "nothing else built): " + "; ".join(parts) + "." + (f" {note}" if note else "") +
+            " From `build/test-results/` (`make test`; `python3 tools/test_times.py --readme README.md`).")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--results", default=os.path.join(ROOT, "build", "test-results"))
     ap.add_argument("--readme")
+    ap.add_argument("--note", default="", help="a remark on the run (what else the machine was doing)")
     args = ap.parse_args()
-    text = summary(*read(args.results))
+    text = summary(*read(args.results), note=args.note)
     print(text)
     if args.readme:
         readme = open(args.readme).read()
