@@ -64,10 +64,14 @@ class PricingPass {
   // Whether the last pass rewrote every source's dynamic list (else only the violators').
   bool rewrote_every_list() const { return rewrote_every_list_; }
 
-  // Each source lists `fixed` candidates (its cheapest targets, chosen in the first pass)
-  // and `dynamic` = 32 more: its arcs of least reduced cost at the last pass that rewrote it.
-  int fixed_count() const { return std::max(1, std::min<int>(shortlist_option_ > 0 ? shortlist_option_ : 16, mt_)); }
-  int dynamic_count() const { return std::max(1, std::min<int>(32, mt_)); }
+  // Each source lists `fixed` = 12 candidates (its cheapest targets, chosen in the first
+  // pass) and `dynamic` = 6 more: its arcs of least reduced cost at the last pass that
+  // rewrote it. Short lists pay: most of a solve's searches price lists that hold no
+  // eligible arc (late in a round only a few sources in 10,000 have one), so their cost is
+  // the lists' length; 12 + 6 was 1.1-1.9x faster than 16 + 32 on DOTmark-style 128² and
+  // 256² pairs, 100k random points and 20k on the sphere, and within noise of 12 + 4.
+  int fixed_count() const { return std::max(1, std::min<int>(shortlist_option_ > 0 ? shortlist_option_ : 12, mt_)); }
+  int dynamic_count() const { return std::max(1, std::min<int>(6, mt_)); }
 
  private:
   const Cost& c_;
