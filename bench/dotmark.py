@@ -103,14 +103,20 @@ def main():
     args = ap.parse_args()
     rows, broken = [], []
 
-    def ours(a, b, pts, threads):
+    def ours(a, b, pts, threads, checked=None):
         """Our solve of one pair, its memory measured, certified over all pairs; timed by one run
-        (replaced by the round-robin timing where there is one)."""
+        (replaced by the round-robin timing where there is one). `checked`: an earlier solve of
+        the pair and its certificate, which carries over when this plan and these duals are
+        the same to the bit (the thread count does not change them; the check takes minutes
+        at 512²)."""
         gc.collect()
         res, secs, mb = measure(lambda: tr.solve(a, b, pts, pts, threads=threads))
-        worst, failures = certify("grid", res, pts, pts, a, b)
-        return {"min": secs, "median": secs, "runs": 1, "peak_mb": mb, "pivots": res.iterations, "rounds": res.rounds,
-                "cost": float(res.cost), "certificate_worst": worst, "failures": failures}
+        same = checked is not None and all(np.array_equal(getattr(res, k), getattr(checked[0], k))
+                                           for k in ("source", "target", "mass", "u", "v"))
+        worst, failures = checked[1] if same else certify("grid", res, pts, pts, a, b)
+        return res, {"min": secs, "median": secs, "runs": 1, "peak_mb": mb, "pivots": res.iterations,
+                     "rounds": res.rounds, "cost": float(res.cost), "certificate_worst": worst, "failures": failures,
+                     "certificate": "that of the 1-thread solve (the same plan and duals)" if same else "checked"}
 
     def time_round_robin(entries, runs):
         """entries: (result dict of ours, a, b, pts, threads); their times become the min and median
@@ -131,8 +137,10 @@ def main():
         for kind in args.classes:
             pts, a, b = problem(kind, size)
             row = {"class": kind, "size": size, "bins": size * size, "zero_bins": int((a == 0).sum() + (b == 0).sum())}
+            checked = None
             for threads in (1, 2):
-                row[f"ours_{threads}t"] = ours(a, b, pts, threads)
+                res, row[f"ours_{threads}t"] = ours(a, b, pts, threads, checked)
+                checked = checked or (res, (row["ours_1t"]["certificate_worst"], row["ours_1t"]["failures"]))
                 timed.append((row[f"ours_{threads}t"], a, b, pts, threads))
                 broken += [f"{kind} {size}^2 ({threads} thread): {f}" for f in row[f"ours_{threads}t"]["failures"]]
             if size <= args.pot_max:
@@ -157,7 +165,7 @@ def main():
         for seed in args.extra_seeds:
             for kind in args.classes:
                 pts, a, b = problem(kind, args.extra_size, seed)
-                o1 = ours(a, b, pts, 1)
+                _, o1 = ours(a, b, pts, 1)
                 timed.append((o1, a, b, pts, 1))
                 extra.append({"class": kind, "size": args.extra_size, "seed": seed, "bins": args.extra_size ** 2,
                               "zero_bins": int((a == 0).sum() + (b == 0).sum()), "ours_1t": o1})

@@ -16,8 +16,9 @@
 #include <cstdint>
 #include <cstring>
 #include <stdexcept>
-#include <thread>
 #include <vector>
+
+#include "threads.hpp"
 
 namespace di {
 
@@ -267,14 +268,10 @@ void gaussian_sum_in(const GaussRequest& rq, double* out) {
   const double fraction = Dim <= 2 ? 0.25 : Dim == 3 ? 0.5 : 1.0;
   const int64_t max_cells = std::max<int64_t>(1024, 4 * rq.points);
   const QueryGrid grid(rq.query, rq.points, Dim, std::max(fraction * sorted[sorted.size() / 2], 1e-300), max_cells);
-  const int threads = std::max(1, rq.threads > 0 ? rq.threads : static_cast<int>(std::thread::hardware_concurrency()));
+  const int threads = resolve_threads(rq.threads);
   const size_t cells = static_cast<size_t>(rq.points) * rq.channels;  // channel-major per thread
   std::vector<std::vector<double>> acc(threads, std::vector<double>(cells, 0.0));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t)
-    pool.emplace_back([&, t] { add_kernels<Dim, Sphere>(rq, grid, radius, t, threads, acc[t].data()); });
-  add_kernels<Dim, Sphere>(rq, grid, radius, 0, threads, acc[0].data());
-  for (auto& th : pool) th.join();
+  on_threads(threads, [&](int t) { add_kernels<Dim, Sphere>(rq, grid, radius, t, threads, acc[t].data()); });
   for (int t = 1; t < threads; ++t)
     for (size_t k = 0; k < cells; ++k) acc[0][k] += acc[t][k];
   for (int ch = 0; ch < rq.channels; ++ch)

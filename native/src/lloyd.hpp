@@ -27,8 +27,9 @@
 #include <cmath>
 #include <cstdint>
 #include <numeric>
-#include <thread>
 #include <vector>
+
+#include "threads.hpp"
 
 namespace di {
 
@@ -70,12 +71,7 @@ class VoronoiSampler {
         energy[b] = a.energy;
       }
     };
-    if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    const int64_t used = std::min<int64_t>(threads, bands);
-    std::vector<std::thread> pool;
-    for (int64_t t = 1; t < used; ++t) pool.emplace_back(work);
-    work();
-    for (auto& t : pool) t.join();
+    on_threads(static_cast<int>(std::min<int64_t>(resolve_threads(threads), bands)), [&](int) { work(); });
     out.energy = energy[0];
     for (int64_t b = 1; b < bands; ++b) {
       const double* p = acc[b - 1].data();

@@ -36,7 +36,6 @@
 #include <memory>
 #include <stdexcept>
 #include <system_error>
-#include <thread>
 #include <utility>
 #include <vector>
 
@@ -63,7 +62,7 @@ class TransportSimplex {
                    KdTree* source_tree = nullptr, std::vector<double> guide = {},
                    const std::vector<WarmArc>& warm = {})
       : c_(cost), ns_(ns), mt_(mt), root_(ns + mt), opt_(opt), ctl_(ctl),
-        threads_(opt.threads > 0 ? opt.threads : std::max(1u, std::thread::hardware_concurrency())),
+        threads_(resolve_threads(opt.threads)),
         pass_(cost, ns, mt, opt, ctl, threads_, tree, source_tree, std::move(guide)),
         tour_(pi_) {
     const double largest = std::max(c_.upper_bound(), std::numeric_limits<double>::min());

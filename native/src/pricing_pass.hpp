@@ -65,13 +65,18 @@ class PricingPass {
   bool rewrote_every_list() const { return rewrote_every_list_; }
 
   // Each source lists `fixed` = 12 candidates (its cheapest targets, chosen in the first
-  // pass) and `dynamic` = 6 more: its arcs of least reduced cost at the last pass that
-  // rewrote it. Short lists pay: most of a solve's searches price lists that hold no
-  // eligible arc (late in a round only a few sources in 10,000 have one), so their cost is
-  // the lists' length; 12 + 6 was 1.1-1.9x faster than 16 + 32 on DOTmark-style 128² and
-  // 256² pairs, 100k random points and 20k on the sphere, and within noise of 12 + 4.
+  // pass) and `dynamic` more: its arcs of least reduced cost at the last pass that rewrote
+  // it, 6 times the targets a source has on average (at least 6, at most 32). Short lists
+  // pay: most of a solve's searches price lists that hold no eligible arc (late in a round
+  // only a few sources in 10,000 have one), so their cost is the lists' length; 12 + 6 was
+  // 1.1-1.9x faster than 16 + 32 on DOTmark-style 128² and 256² pairs, 100k random points
+  // and 20k on the sphere. A source of few against many ships to many targets and wants
+  // more: 16 sources against 200k targets took 2.0 s with 12 + 6, 1.4 s with 12 + 32.
   int fixed_count() const { return std::max(1, std::min<int>(shortlist_option_ > 0 ? shortlist_option_ : 12, mt_)); }
-  int dynamic_count() const { return std::max(1, std::min<int>(6, mt_)); }
+  int dynamic_count() const {
+    const int64_t wanted = std::max<int64_t>(6, 6 * static_cast<int64_t>(mt_) / std::max(1, ns_));
+    return std::max(1, static_cast<int>(std::min<int64_t>({wanted, 32, mt_})));
+  }
 
  private:
   const Cost& c_;

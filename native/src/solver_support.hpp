@@ -9,8 +9,9 @@
 #include <cstdint>
 #include <limits>
 #include <stdexcept>
-#include <thread>
 #include <vector>
+
+#include "threads.hpp"
 
 namespace di {
 
@@ -93,14 +94,8 @@ void parallel_rows(int32_t count, int threads, Body body) {
     body(0, count, 0);
     return;
   }
-  std::vector<std::thread> pool;
   const int32_t chunk = (count + threads - 1) / threads;
-  for (int t = 1; t < threads; ++t) {
-    const int32_t lo = std::min(count, t * chunk), hi = std::min(count, (t + 1) * chunk);
-    pool.emplace_back([=, &body] { body(lo, hi, t); });
-  }
-  body(0, std::min(count, chunk), 0);
-  for (auto& th : pool) th.join();
+  on_threads(threads, [&](int t) { body(std::min(count, t * chunk), std::min(count, (t + 1) * chunk), t); });
 }
 
 constexpr double kUnitRoundoff = std::numeric_limits<double>::epsilon() / 2;
