@@ -228,7 +228,8 @@ def test_native_gaussian_sum_equals_the_direct_sum(dim, offset, rng):
     """The native sum walks cell rows trimmed to each ball and uses its own exp: on scattered
     and lattice points, widths spread over 30x, points exactly at the cutoff distance (kept,
     as the direct formula keeps them) and coordinates far from the origin, it must equal
-    the O(N K) sum to 1e-13."""
+    the O(N K) sum to 1e-13, whatever the thread count (thread t of T sums kernels t, t + T,
+    ... into its own accumulator)."""
     from displacement_interpolation.core import _native
     side = {1: 400, 2: 24, 3: 8, 5: 3}[dim]
     lattice = np.stack(np.meshgrid(*[np.arange(side, dtype=float)] * dim), -1).reshape(-1, dim)
@@ -239,8 +240,9 @@ def test_native_gaussian_sum_equals_the_direct_sum(dim, offset, rng):
     cutoff = 2.0  # integer centres, sigma 1: lattice points at distance exactly 2
     d = np.linalg.norm(q[:, None, :] - centers[None], axis=-1)
     direct = np.where(d <= cutoff * sigma, np.exp(-0.5 * (d / sigma) ** 2), 0.0) @ weight
-    out = _native.gaussian_sum(centers, sigma, weight, q, cutoff, "euclidean")
-    assert np.abs(out - direct).max() <= 1e-13 * np.abs(weight).sum()
+    for threads in (1, 2, 3, 7):
+        out = _native.gaussian_sum(centers, sigma, weight, q, cutoff, "euclidean", threads=threads)
+        assert np.abs(out - direct).max() <= 1e-13 * np.abs(weight).sum(), threads
     on_edge = np.isclose(d, cutoff * sigma, rtol=0, atol=0).any()
     assert on_edge or offset  # the lattice really puts points on the boundary (exact at offset 0)
 
