@@ -85,6 +85,8 @@ sanitize: .venv/py311/.installed
 	rm -rf build/sanitize && mkdir -p build/sanitize
 	g++ -std=c++17 -fsanitize=address,undefined -fno-sanitize-recover=undefined -g -O1 \
 	  native/tests/euler_tour_check.cpp -o build/sanitize/euler_tour_check && build/sanitize/euler_tour_check
+	g++ -std=c++17 -pthread -fsanitize=address,undefined -fno-sanitize-recover=undefined -g -O1 \
+	  native/tests/scan_order_check.cpp -o build/sanitize/scan_order_check && build/sanitize/scan_order_check
 	.venv/py311/bin/python native/build_wheel.py --target host --cxx g++ --out build/sanitize/wheels --build-dir build/sanitize/native \
 	  --extra-flags "-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined -g -O1"
 	.venv/py311/bin/pip install -q --force-reinstall --no-deps build/sanitize/wheels/*.whl

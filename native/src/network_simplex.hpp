@@ -106,6 +106,7 @@ class TransportSimplex {
       if (violating == 0) break;
       if (out_of_time()) return TIME_LIMIT;
       if (ctl_) ctl_->phase.store(2);
+      blocks_.start_round(list_);
       event_pricing_ = rounds_ > 1 && pass_.few_violators();
       if (event_pricing_) events_.start(list_, mt_, pass_.violators());
       // Block-search rounds of large problems share each search with a second thread.
@@ -241,7 +242,7 @@ class TransportSimplex {
 
   int64_t find_entering_arc() {
     auto best_in_list = [this](int32_t i) { return best_in_list_of(i); };
-    if (event_pricing_) return events_.find_entering_arc(list_, blocks_, best_in_list);
+    if (event_pricing_) return events_.find_entering_arc(blocks_, best_in_list);
     // A search that prices more than a few sources is shared with the partner (the same
     // arc either way).
     if (partner_) {

@@ -9,6 +9,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <numeric>
 #include <thread>
 #include <vector>
 
@@ -42,48 +43,117 @@ struct Shortlist {
   }
 };
 
+// The order a block search visits the sources in: groups of kGroup consecutive sources
+// (consecutive sources have nearby targets, so their lists share cached potentials), the
+// groups taken one after another (stride 1) or, in a round's tail, `stride` groups apart
+// (coprime to their number, near 0.618 of it). Late in a round the eligible sources sit in
+// a few clusters that move with every pivot (counted on a WhiteNoise 256² pair: ~1,200 of
+// 65,536 eligible, a quarter of them gone a pivot later and ~300 new elsewhere), so a scan
+// in source order crosses long empty runs (~2,400 lists a pivot) that a scattered one does
+// not. Slots past the last source (the last group's) are empty.
+struct ScanOrder {
+  static constexpr int32_t kGroup = 16;
+  int32_t sources = 0, groups = 0, stride = 1;
+  int32_t group = 0, offset = 0;  // the current slot
+
+  void resize(int32_t n) {
+    if (n == sources) return;
+    sources = n, groups = (n + kGroup - 1) / kGroup, stride = 1, group = 0, offset = 0;
+  }
+  int64_t slots() const { return static_cast<int64_t>(groups) * kGroup; }
+  // The source `k` slots on from the current one (0 <= k < slots()), or -1 for an empty slot.
+  int32_t source_at(int64_t k) const {
+    const int64_t o = offset + k;
+    const int64_t g = (group + (o / kGroup) % groups * stride) % groups;
+    const int64_t i = g * kGroup + o % kGroup;
+    return i < sources ? static_cast<int32_t>(i) : -1;
+  }
+  int32_t current() const { return source_at(0); }
+  void step() {
+    if (++offset < kGroup) return;
+    offset = 0;
+    group += stride;
+    if (group >= groups) group -= groups;
+  }
+  void step(int64_t k) {
+    const int64_t o = offset + k;
+    group = static_cast<int32_t>((group + (o / kGroup) % groups * stride) % groups);
+    offset = static_cast<int32_t>(o % kGroup);
+  }
+  void scatter() {
+    int64_t st = static_cast<int64_t>(groups * 0.6180339887498949) | 1;
+    while (std::gcd(st, static_cast<int64_t>(groups)) != 1) ++st;
+    stride = static_cast<int32_t>(st);
+  }
+};
+
 // Block search (Kelly & O'Neill) with blocks of one source, whose list shares one
-// potential: from where the last search stopped, the first source with an eligible arc
-// enters its most violating one.
+// potential: from where the last search stopped, the first source in scan order with an
+// eligible arc enters its most violating one. A round scans in source order until its
+// searches price over kScatterAfter lists on average (the tail), then scattered.
 class BlockSearchPricing {
  public:
+  // A round starts in source order, from where the last one stopped.
+  void start_round(const Shortlist& list) {
+    order_.resize(list.sources);
+    order_.stride = 1;
+    average_ = 0.0;
+  }
   template <class BestInList>
   int64_t find_entering_arc(const Shortlist& list, BestInList best_in_list) {
     if (list.empty()) return -1;
-    for (int32_t seen = 0; seen < list.sources; ++seen) {
-      const int64_t entry = best_in_list(next_source_);
-      advance(list);
-      if (entry >= 0) return entry;
+    const int64_t slots = order_.slots();
+    for (int64_t seen = 0; seen < slots; ++seen) {
+      const int32_t i = order_.current();
+      order_.step();
+      if (i < 0) continue;
+      const int64_t entry = best_in_list(i);
+      if (entry >= 0) return found_after(seen + 1), entry;
     }
     return -1;
   }
   // The same search with a second thread (`partner`, see ScanPartner) sharing it after
-  // the first `alone` sources: the same entering arc, in about half the time when a
-  // search has many sources to price.
+  // the first `alone` slots: the same entering arc, in about half the time when a search
+  // has many sources to price.
   template <class BestInList, class Partner>
   int64_t find_entering_arc_shared(const Shortlist& list, BestInList best_in_list, Partner& partner, int32_t alone) {
     if (list.empty()) return -1;
-    const int32_t n = list.sources;
-    for (int32_t seen = 0; seen < std::min(alone, n); ++seen) {
-      const int64_t entry = best_in_list(next_source_);
-      advance(list);
-      if (entry >= 0) return entry;
+    const int64_t slots = order_.slots();
+    for (int64_t seen = 0; seen < std::min<int64_t>(alone, slots); ++seen) {
+      const int32_t i = order_.current();
+      order_.step();
+      if (i < 0) continue;
+      const int64_t entry = best_in_list(i);
+      if (entry >= 0) return found_after(seen + 1), entry;
     }
-    if (alone >= n) return -1;
-    const auto found = partner.first_eligible(next_source_, n - alone, n);
-    const int64_t step = found.entry >= 0 ? found.offset + 1 : n - alone;  // none: a whole cycle, back to the start
-    next_source_ = static_cast<int32_t>((static_cast<int64_t>(next_source_) + step) % n);
+    if (alone >= slots) return -1;
+    const auto found = partner.first_eligible(order_, slots - alone);
+    if (found.entry < 0) {
+      order_.step(slots - alone);  // a whole cycle: back to the start
+      return -1;
+    }
+    order_.step(found.offset + 1);
+    found_after(alone + found.offset + 1);
     return found.entry;
   }
-  // The source the next search starts from, and a step past it (the event rule's sweeps
-  // continue from the same place).
-  int32_t next_source() const { return next_source_; }
-  void advance(const Shortlist& list) {
-    if (++next_source_ == list.sources) next_source_ = 0;
-  }
+  // The event rule's sweeps continue from the same place: the slots of one cycle, the
+  // source at the current one (-1: an empty slot), a step on.
+  int64_t slots() const { return order_.slots(); }
+  int32_t current() const { return order_.current(); }
+  void advance() { order_.step(); }
+  const ScanOrder& order() const { return order_; }
 
  private:
-  int32_t next_source_ = 0;
+  static constexpr double kScatterAfter = 64.0;    // lists a search, on average
+  static constexpr int32_t kScatterMinSources = 4096;
+  ScanOrder order_;
+  double average_ = 0.0;  // slots a search, exponentially averaged over ~64 searches
+
+  void found_after(int64_t seen) {
+    if (order_.stride != 1 || order_.sources < kScatterMinSources) return;
+    average_ += (static_cast<double>(seen) - average_) / 64.0;
+    if (average_ > kScatterAfter) order_.scatter();
+  }
 };
 
 // Two threads pricing one block search: from `start`, the pivoting thread prices the
@@ -110,16 +180,18 @@ class ScanPartner {
     thread_.join();
   }
 
-  // The first eligible of the `count` sources from `start` on (wrapping at `sources`).
-  Found first_eligible(int32_t start, int32_t count, int32_t sources) {
-    start_ = start, count_ = count, sources_ = sources;
+  // The first eligible of the `count` slots of `order` from its current one on.
+  Found first_eligible(const ScanOrder& order, int64_t count) {
+    order_ = order, count_ = count;
     partner_found_.store(kNone, std::memory_order_relaxed);
     mine_found_.store(kNone, std::memory_order_relaxed);
     const int64_t epoch = epoch_.fetch_add(1, std::memory_order_release) + 1;
     Found mine{kNone, -1};
     for (int64_t k = 0; k < count; k += 2) {
       if (k > partner_found_.load(std::memory_order_acquire)) break;
-      const int64_t entry = owner_.best_in_list_of(wrap(k));
+      const int32_t i = order_.source_at(k);
+      if (i < 0) continue;
+      const int64_t entry = owner_.best_in_list_of(i);
       if (entry >= 0) {
         mine = {k, entry};
         break;
@@ -153,13 +225,12 @@ class ScanPartner {
   bool stall_counted_ = false;
   std::chrono::steady_clock::time_point waiting_since_;
   const Owner& owner_;
-  int32_t start_ = 0, count_ = 0, sources_ = 0;  // written before epoch_ is raised
+  ScanOrder order_;       // written before epoch_ is raised
+  int64_t count_ = 0;
   int64_t partner_entry_ = -1;       // written before partner_found_
   std::atomic<int64_t> epoch_{0}, done_{0}, partner_found_{kNone}, mine_found_{kNone};
   std::atomic<bool> quit_{false};
   std::thread thread_;
-
-  int32_t wrap(int64_t k) const { return static_cast<int32_t>((start_ + k) % sources_); }
 
   void serve() {
     for (int64_t seen = 0;;) {
@@ -169,7 +240,9 @@ class ScanPartner {
       if (quit_.load(std::memory_order_relaxed)) return;
       for (int64_t k = 1; k < count_; k += 2) {
         if (k > mine_found_.load(std::memory_order_relaxed)) break;
-        const int64_t entry = owner_.best_in_list_of(wrap(k));
+        const int32_t i = order_.source_at(k);
+        if (i < 0) continue;
+        const int64_t entry = owner_.best_in_list_of(i);
         if (entry >= 0) {
           partner_entry_ = entry;
           partner_found_.store(k, std::memory_order_release);
@@ -227,7 +300,7 @@ class EventPricing {
 
   // The best eligible arc of the first queued source that has one, else of the sweep.
   template <class BestInList>
-  int64_t find_entering_arc(const Shortlist& list, BlockSearchPricing& sweep, BestInList best_in_list) {
+  int64_t find_entering_arc(BlockSearchPricing& sweep, BestInList best_in_list) {
     while (queue_head_ < queue_.size()) {
       const int32_t i = queue_[queue_head_++];
       queued_[i] = 0;
@@ -244,9 +317,10 @@ class EventPricing {
     queue_.clear();
     queue_head_ = 0;
     while (sweep_left_ > 0) {
-      const int32_t i = sweep.next_source();
-      sweep.advance(list);
+      const int32_t i = sweep.current();
+      sweep.advance();
       --sweep_left_;
+      if (i < 0) continue;
       const int64_t entry = best_in_list(i);
       if (entry >= 0) {
         enqueue(i);
@@ -263,7 +337,7 @@ class EventPricing {
   bool subtree_moved(const Shortlist& list, int64_t tokens, double shift) {
     const int64_t work = shift > 0 ? tokens / 2 : tokens / 6 * list.per_source;
     if (work <= list.sources) return true;
-    sweep_left_ = list.sources;
+    sweep_left_ = (list.sources + ScanOrder::kGroup - 1) / ScanOrder::kGroup * ScanOrder::kGroup;  // a cycle's slots
     return false;
   }
   // Node v (a source when v < sources, else target v - sources) of a moved subtree.
@@ -281,7 +355,7 @@ class EventPricing {
   std::vector<int32_t> queue_;  // sources whose lists may hold an eligible arc (FIFO)
   size_t queue_head_ = 0;
   std::vector<char> queued_;
-  int32_t sweep_left_ = 0;  // lists a sweep has still to price
+  int64_t sweep_left_ = 0;  // slots a sweep has still to price
   // The reverse index: per target, the sources listing it (CSR), plus the extra entries of
   // lists rewritten since (per target, a chain through extra_next_).
   bool index_stale_ = true;
