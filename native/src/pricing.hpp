@@ -60,7 +60,8 @@ struct ScanOrder {
     if (n == sources) return;
     sources = n, groups = (n + kGroup - 1) / kGroup, stride = 1, group = 0, offset = 0;
   }
-  int64_t slots() const { return static_cast<int64_t>(groups) * kGroup; }
+  static int64_t slots_for(int32_t n) { return (static_cast<int64_t>(n) + kGroup - 1) / kGroup * kGroup; }
+  int64_t slots() const { return slots_for(sources); }
   // The source `k` slots on from the current one (0 <= k < slots()), or -1 for an empty slot.
   int32_t source_at(int64_t k) const {
     const int64_t o = offset + k;
@@ -102,15 +103,7 @@ class BlockSearchPricing {
   template <class BestInList>
   int64_t find_entering_arc(const Shortlist& list, BestInList best_in_list) {
     if (list.empty()) return -1;
-    const int64_t slots = order_.slots();
-    for (int64_t seen = 0; seen < slots; ++seen) {
-      const int32_t i = order_.current();
-      order_.step();
-      if (i < 0) continue;
-      const int64_t entry = best_in_list(i);
-      if (entry >= 0) return found_after(seen + 1), entry;
-    }
-    return -1;
+    return scan(best_in_list, order_.slots());
   }
   // The same search with a second thread (`partner`, see ScanPartner) sharing it after
   // the first `alone` slots: the same entering arc, in about half the time when a search
@@ -119,14 +112,9 @@ class BlockSearchPricing {
   int64_t find_entering_arc_shared(const Shortlist& list, BestInList best_in_list, Partner& partner, int32_t alone) {
     if (list.empty()) return -1;
     const int64_t slots = order_.slots();
-    for (int64_t seen = 0; seen < std::min<int64_t>(alone, slots); ++seen) {
-      const int32_t i = order_.current();
-      order_.step();
-      if (i < 0) continue;
-      const int64_t entry = best_in_list(i);
-      if (entry >= 0) return found_after(seen + 1), entry;
-    }
-    if (alone >= slots) return -1;
+    if (alone >= slots) return scan(best_in_list, slots);
+    const int64_t entry = scan(best_in_list, alone);
+    if (entry >= 0) return entry;
     const auto found = partner.first_eligible(order_, slots - alone);
     if (found.entry < 0) {
       order_.step(slots - alone);  // a whole cycle: back to the start
@@ -149,6 +137,18 @@ class BlockSearchPricing {
   ScanOrder order_;
   double average_ = 0.0;  // slots a search, exponentially averaged over ~64 searches
 
+  // The first eligible source of the next `count` slots, priced on this thread.
+  template <class BestInList>
+  int64_t scan(BestInList best_in_list, int64_t count) {
+    for (int64_t seen = 0; seen < count; ++seen) {
+      const int32_t i = order_.current();
+      order_.step();
+      if (i < 0) continue;
+      const int64_t entry = best_in_list(i);
+      if (entry >= 0) return found_after(seen + 1), entry;
+    }
+    return -1;
+  }
   void found_after(int64_t seen) {
     if (order_.stride != 1 || order_.sources < kScatterMinSources) return;
     average_ += (static_cast<double>(seen) - average_) / 64.0;
@@ -156,9 +156,9 @@ class BlockSearchPricing {
   }
 };
 
-// Two threads pricing one block search: from `start`, the pivoting thread prices the
-// sources at even offsets and the partner those at odd offsets, each stopping at its first
-// eligible source or once it is past the other's; the search's answer is the first of the
+// Two threads pricing one block search: from the scan order's current slot, the pivoting
+// thread prices the slots at even offsets and the partner those at odd offsets, each
+// stopping at its first eligible source or once it is past the other's; the search's answer is the first of the
 // two, which is the serial search's answer (the first source in scan order with an
 // eligible arc). Both threads only read while they search (lists, potentials), and
 // first_eligible returns only once the partner has stopped, so the pivot that follows
@@ -337,7 +337,7 @@ class EventPricing {
   bool subtree_moved(const Shortlist& list, int64_t tokens, double shift) {
     const int64_t work = shift > 0 ? tokens / 2 : tokens / 6 * list.per_source;
     if (work <= list.sources) return true;
-    sweep_left_ = (list.sources + ScanOrder::kGroup - 1) / ScanOrder::kGroup * ScanOrder::kGroup;  // a cycle's slots
+    sweep_left_ = ScanOrder::slots_for(list.sources);  // a cycle of the sweep
     return false;
   }
   // Node v (a source when v < sources, else target v - sources) of a moved subtree.
