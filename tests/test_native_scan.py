@@ -1,7 +1,8 @@
 """The block search's scan order on its own (native/tests/scan_order_check.cpp): in source
 order and scattered, for source counts from 1 to 70,001, one cycle visits every source once;
-a search returns the first eligible source in scan order, and the search shared with a
-partner thread returns the same arc and ends at the same place, scattered or not."""
+a search returns the first eligible source in scan order (in the scattered tail, first one
+within 32 sources of the last pivot's two ends, and not one 33 away), and the search shared
+with a partner thread returns the same arc and ends at the same place, scattered or not."""
 import re
 
 from helpers import run_native_check
@@ -16,4 +17,4 @@ def test_scan_orders_visit_every_source_once_and_shared_searches_agree(tmp_path)
     assert {n for n, stride, _, _ in rows if stride > 1} >= {4096.0, 65536.0, 70001.0}, out
     (cases, scattered, mismatches), = [
         tuple(map(int, m)) for m in re.findall(r"search cases (\d+) scattered searches (\d+) mismatches (\d+)", out)]
-    assert cases == 20 and scattered > 100 and mismatches == 0, out
+    assert cases == 24 and scattered > 100 and mismatches == 0, out

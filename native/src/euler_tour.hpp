@@ -76,10 +76,7 @@ class BlockedEulerTour {
   // q up to w, the node whose arc to its parent leaves the tree; the subtree of w is cut
   // out, re-rooted at q and hung from p (by the arc entering the tree, p -- q), and its
   // potentials move by `shift`. The caller updates its parent array itself.
-  // `wants_nodes(tokens)` is asked with the subtree's token count; when true,
-  // `moved(v)` is called for every node of the subtree.
-  template <class WantsNodes, class Moved>
-  void rehang(const std::vector<int32_t>& path, int32_t p, double shift, WantsNodes wants_nodes, Moved moved) {
+  void rehang(const std::vector<int32_t>& path, int32_t p, double shift) {
     const int32_t w = path.back(), q = path.front();
     // Cut w's tour out, its down and up tokens in blocks of their own.
     split_before(down(w));
@@ -97,15 +94,7 @@ class BlockedEulerTour {
       link(last, first);
       link(end_of_rest, up_block);
     }
-    int64_t tokens = 0;
-    for (int32_t b = next_[down_block]; b != up_block; b = next_[b]) offset_[b] += shift, tokens += size_[b];
-    if (wants_nodes(tokens)) {
-      for (int32_t b = next_[down_block]; b != up_block; b = next_[b]) {
-        const int32_t* items = block_tokens(b);
-        for (int32_t k = 0; k < size_[b]; ++k)
-          if (items[k] < nodes_) moved(items[k]);
-      }
-    }
+    for (int32_t b = next_[down_block]; b != up_block; b = next_[b]) offset_[b] += shift;
     // Along the path the arcs turn round: the tokens of path[h]'s arc to path[h+1] now
     // belong to path[h+1] (down and up swapped), and w's freed tokens become q's.
     const size_t arcs = path.size() - 1;

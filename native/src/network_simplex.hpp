@@ -7,8 +7,8 @@
 //  * Masses are converted to 64-bit fixed point with an exact common total, so flow
 //    updates, ratio tests and degeneracy decisions are exact integer arithmetic.
 //  * Arcs are never stored. Pricing scans a shortlist (the k cheapest targets of every
-//    source under the current duals, cost cached) with block search (in the last rounds,
-//    only the lists a pivot can have changed); when the shortlist has no eligible arc, a
+//    source under the current duals, cost cached) with block search (in a round's tail,
+//    the sources next to the last pivot's two ends first); when the shortlist has no eligible arc, a
 //    pricing pass over all n*m pairs (both cores) refreshes it.
 //    For geometric costs that pass is a branch-and-bound search in a k-d tree over the
 //    targets (cost lower bound to a box + least target potential in it), which skips
@@ -99,7 +99,6 @@ class TransportSimplex {
       if (ctl_) ctl_->phase.store(rounds_ == 0 ? 1 : 3);
       if (rounds_ > 0) recompute_potentials();
       const int64_t violating = pass_.run(list_, {pi_.data(), magnitude_.data(), parent_.data()});
-      if (violating >= 0) events_.lists_rewritten(pass_.violators(), pass_.rewrote_every_list(), ns_);
       ++rounds_;
       if (ctl_) ctl_->rounds.store(rounds_), ctl_->violations.store(violating);
       if (violating < 0) return CANCELLED;
@@ -107,10 +106,8 @@ class TransportSimplex {
       if (out_of_time()) return TIME_LIMIT;
       if (ctl_) ctl_->phase.store(2);
       blocks_.start_round(list_);
-      event_pricing_ = rounds_ > 1 && pass_.few_violators();
-      if (event_pricing_) events_.start(list_, mt_, pass_.violators());
-      // Block-search rounds of large problems share each search with a second thread.
-      if (!event_pricing_ && threads_ > 1 && ns_ >= kPartnerMinSources) {
+      // Large problems share each search with a second thread.
+      if (threads_ > 1 && ns_ >= kPartnerMinSources) {
         try {
           partner_.reset(new ScanPartner<TransportSimplex>(*this));
         } catch (const std::system_error&) {  // no thread to be had: the searches go on alone
@@ -182,8 +179,6 @@ class TransportSimplex {
   Shortlist list_;
   PricingPass<Cost> pass_;
   BlockSearchPricing blocks_;
-  EventPricing events_;
-  bool event_pricing_ = false;  // this round's rule
   // The scan partner of this round's block searches (large problems, two or more
   // threads): it joins a search after the first kAloneSources.
   static constexpr int32_t kPartnerMinSources = 4096;
@@ -242,7 +237,6 @@ class TransportSimplex {
 
   int64_t find_entering_arc() {
     auto best_in_list = [this](int32_t i) { return best_in_list_of(i); };
-    if (event_pricing_) return events_.find_entering_arc(blocks_, best_in_list);
     // A search that prices more than a few sources is shared with the partner (the same
     // arc either way).
     if (partner_) {
@@ -324,9 +318,7 @@ class TransportSimplex {
       path_.push_back(v);
       if (v == out.node) break;
     }
-    tour_.rehang(
-        path_, p, shift, [&](int64_t tokens) { return event_pricing_ && events_.subtree_moved(list_, tokens, shift); },
-        [&](int32_t v) { events_.node_moved(list_, v, shift); });
+    tour_.rehang(path_, p, shift);
     int32_t prev = p;
     int64_t carry = out.delta;
     for (const int32_t v : path_) {
@@ -345,6 +337,8 @@ class TransportSimplex {
     const int32_t join = find_join(s, t);
     const Leaving out = find_leaving_arc(s, t, join);
     change_flow(s, t, join, out.delta);
+    const int32_t left_parent = parent_[out.node];
+    blocks_.pivoted(i, left_parent == root_ ? -1 : out.node < ns_ ? out.node : left_parent);
     if (out.on_source_side) update_tree(s, t, out, reduced);
     else update_tree(t, s, out, -reduced);
   }

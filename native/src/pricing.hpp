@@ -1,6 +1,6 @@
-// The candidate arcs the pivots are priced from, and the two rules that pick the entering
-// arc among them. Each rule has one method, find_entering_arc(best_in_list), where
-// best_in_list(i) returns the position of source i's most violating listed arc, or -1.
+// The candidate arcs the pivots are priced from, and the rule that picks the entering arc
+// among them: find_entering_arc(best_in_list), where best_in_list(i) returns the position
+// of source i's most violating listed arc, or -1.
 #pragma once
 
 #include <algorithm>
@@ -91,7 +91,9 @@ struct ScanOrder {
 // Block search (Kelly & O'Neill) with blocks of one source, whose list shares one
 // potential: from where the last search stopped, the first source in scan order with an
 // eligible arc enters its most violating one. A round scans in source order until its
-// searches price over kScatterAfter lists on average (the tail), then scattered.
+// searches price over kScatterAfter lists on average (the tail), then scattered; and in
+// the tail each search first prices the sources next to the last pivot's two ends (see
+// search_near_last_pivot).
 class BlockSearchPricing {
  public:
   // A round starts in source order, from where the last one stopped.
@@ -100,10 +102,19 @@ class BlockSearchPricing {
     order_.stride = 1;
     average_ = 0.0;
   }
+  // The last pivot: its entering arc's source, and the source end of its leaving arc (-1
+  // for an arc to the root).
+  void pivoted(int32_t entering_source, int32_t leaving_source) {
+    entering_source_ = entering_source, leaving_source_ = leaving_source;
+  }
+  // Where the scan stands (tests check it), and a jump of k slots (tests start there).
+  const ScanOrder& order() const { return order_; }
+  void skip(int64_t k) { order_.step(k); }
   template <class BestInList>
   int64_t find_entering_arc(const Shortlist& list, BestInList best_in_list) {
     if (list.empty()) return -1;
-    return scan(best_in_list, order_.slots());
+    const int64_t near = search_near_last_pivot(best_in_list);
+    return near >= 0 ? near : scan(best_in_list, order_.slots());
   }
   // The same search with a second thread (`partner`, see ScanPartner) sharing it after
   // the first `alone` slots: the same entering arc, in about half the time when a search
@@ -111,6 +122,8 @@ class BlockSearchPricing {
   template <class BestInList, class Partner>
   int64_t find_entering_arc_shared(const Shortlist& list, BestInList best_in_list, Partner& partner, int32_t alone) {
     if (list.empty()) return -1;
+    const int64_t near = search_near_last_pivot(best_in_list);
+    if (near >= 0) return near;
     const int64_t slots = order_.slots();
     if (alone >= slots) return scan(best_in_list, slots);
     const int64_t entry = scan(best_in_list, alone);
@@ -124,18 +137,38 @@ class BlockSearchPricing {
     found_after(alone + found.offset + 1);
     return found.entry;
   }
-  // The event rule's sweeps continue from the same place: the slots of one cycle, the
-  // source at the current one (-1: an empty slot), a step on.
-  int64_t slots() const { return order_.slots(); }
-  int32_t current() const { return order_.current(); }
-  void advance() { order_.step(); }
-  const ScanOrder& order() const { return order_; }
 
  private:
   static constexpr double kScatterAfter = 64.0;    // lists a search, on average
   static constexpr int32_t kScatterMinSources = 4096;
+  static constexpr int32_t kNear = 32;             // sources either side of a pivot's end
   ScanOrder order_;
   double average_ = 0.0;  // slots a search, exponentially averaged over ~64 searches
+  int32_t entering_source_ = -1, leaving_source_ = -1;
+
+  // In a round's tail, the sources within kNear of the last pivot's entering source, then
+  // of its leaving arc's source, in order; the first with an eligible arc, or -1. A pivot
+  // moves a whole subtree's potentials, so it makes arcs eligible only across that
+  // subtree's boundary, which passes through both ends of the pivot's cycle: the entering
+  // arc and the leaving arc (consecutive sources are neighbours: the sources are numbered
+  // in k-d order). 84-87 % of the tail's searches end here (counted at the fine level of
+  // DOTmark-style 256² pairs); the rest go on to the scan.
+  template <class BestInList>
+  int64_t search_near_last_pivot(BestInList best_in_list) const {
+    if (order_.stride == 1) return -1;  // not in the tail
+    int32_t done_lo = 0, done_hi = 0;   // the window priced already
+    for (const int32_t centre : {entering_source_, leaving_source_}) {
+      if (centre < 0 || centre >= order_.sources) continue;
+      const int32_t lo = std::max(0, centre - kNear), hi = std::min(order_.sources, centre + kNear + 1);
+      for (int32_t i = lo; i < hi; ++i) {
+        if (i >= done_lo && i < done_hi) continue;
+        const int64_t entry = best_in_list(i);
+        if (entry >= 0) return entry;
+      }
+      done_lo = lo, done_hi = hi;
+    }
+    return -1;
+  }
 
   // The first eligible source of the next `count` slots, priced on this thread.
   template <class BestInList>
@@ -251,134 +284,6 @@ class ScanPartner {
       }
       done_.store(seen, std::memory_order_release);
     }
-  }
-};
-
-// Event pricing, for the last rounds, where a pricing pass finds only a few violating
-// sources and each pivot makes a few arcs eligible somewhere. A pivot lowers reduced costs
-// only on arcs that leave the moved subtree (when its potentials rise) or enter it (when
-// they fall), so only the lists of its sources, or of the sources listing its targets, can
-// gain an eligible arc: those are queued ("dirty"), and only queued lists are priced. A
-// round starts with the pass's violating sources queued, the only ones with an eligible
-// arc anywhere. Where marking would cost more than pricing every list, a sweep over all
-// lists is due instead.
-class EventPricing {
- public:
-  // Starts a round: the reverse index (per target, the sources listing it) brought up to
-  // date, and the violating sources queued.
-  void start(const Shortlist& list, int32_t targets, const std::vector<int32_t>& violators) {
-    if (index_stale_) {
-      build_index(list, targets);
-    } else {
-      // Lists rewritten since the index was built are chained in as extra entries; the
-      // entries of their old lists stay (a needless mark is harmless).
-      for (int32_t i : rewritten_)
-        for (size_t e = list.first_dynamic(i); e < list.first(i + 1); ++e) {
-          const int32_t j = list.target[e];
-          extra_next_.push_back(extra_head_[j]);
-          extra_source_.push_back(i);
-          extra_head_[j] = static_cast<int32_t>(extra_source_.size() - 1);
-        }
-    }
-    rewritten_.clear();
-    queued_.assign(list.sources, 0);
-    queue_.clear();
-    queue_head_ = 0;
-    sweep_left_ = 0;
-    for (int32_t i : violators) enqueue(i);
-  }
-
-  // A pass rewrote every list: the index is rebuilt at the next start.
-  void invalidate_index() { index_stale_ = true; }
-  // A pricing pass rewrote the dynamic lists of `sources` (or of every source: `all`).
-  // The index is rebuilt once more lists changed than a rebuild reads.
-  void lists_rewritten(const std::vector<int32_t>& sources, bool all, int32_t source_count) {
-    if (all || rewritten_.size() + sources.size() > static_cast<size_t>(source_count)) index_stale_ = true;
-    if (index_stale_) rewritten_.clear();
-    else rewritten_.insert(rewritten_.end(), sources.begin(), sources.end());
-  }
-
-  // The best eligible arc of the first queued source that has one, else of the sweep.
-  template <class BestInList>
-  int64_t find_entering_arc(BlockSearchPricing& sweep, BestInList best_in_list) {
-    while (queue_head_ < queue_.size()) {
-      const int32_t i = queue_[queue_head_++];
-      queued_[i] = 0;
-      const int64_t entry = best_in_list(i);
-      if (entry >= 0) {
-        if (queue_head_ > 4096 && 2 * queue_head_ > queue_.size()) {
-          queue_.erase(queue_.begin(), queue_.begin() + static_cast<std::ptrdiff_t>(queue_head_));
-          queue_head_ = 0;
-        }
-        enqueue(i);  // its list may hold more
-        return entry;
-      }
-    }
-    queue_.clear();
-    queue_head_ = 0;
-    while (sweep_left_ > 0) {
-      const int32_t i = sweep.current();
-      sweep.advance();
-      --sweep_left_;
-      if (i < 0) continue;
-      const int64_t entry = best_in_list(i);
-      if (entry >= 0) {
-        enqueue(i);
-        return entry;
-      }
-    }
-    return -1;
-  }
-
-  // A pivot moved a subtree of `tokens` Euler-tour tokens by `shift`: true when its nodes
-  // should be reported one by one (node_moved), false when a sweep of every list was
-  // scheduled instead (rising, its sources are marked, about tokens / 2 of them; falling,
-  // the listers of its targets, about tokens / 6 targets with per_source listers each).
-  bool subtree_moved(const Shortlist& list, int64_t tokens, double shift) {
-    const int64_t work = shift > 0 ? tokens / 2 : tokens / 6 * list.per_source;
-    if (work <= list.sources) return true;
-    sweep_left_ = ScanOrder::slots_for(list.sources);  // a cycle of the sweep
-    return false;
-  }
-  // Node v (a source when v < sources, else target v - sources) of a moved subtree.
-  void node_moved(const Shortlist& list, int32_t v, double shift) {
-    if (v < list.sources) {
-      if (shift > 0) enqueue(v);
-    } else if (shift < 0) {
-      const int32_t j = v - list.sources;
-      for (int64_t e = lister_start_[j]; e < lister_start_[j + 1]; ++e) enqueue(lister_[e]);
-      for (int32_t e = extra_head_[j]; e >= 0; e = extra_next_[e]) enqueue(extra_source_[e]);
-    }
-  }
-
- private:
-  std::vector<int32_t> queue_;  // sources whose lists may hold an eligible arc (FIFO)
-  size_t queue_head_ = 0;
-  std::vector<char> queued_;
-  int64_t sweep_left_ = 0;  // slots a sweep has still to price
-  // The reverse index: per target, the sources listing it (CSR), plus the extra entries of
-  // lists rewritten since (per target, a chain through extra_next_).
-  bool index_stale_ = true;
-  std::vector<int64_t> lister_start_;
-  std::vector<int32_t> lister_;
-  std::vector<int32_t> rewritten_;
-  std::vector<int32_t> extra_head_, extra_next_, extra_source_;
-
-  void enqueue(int32_t i) {
-    if (!queued_[i]) queued_[i] = 1, queue_.push_back(i);
-  }
-  void build_index(const Shortlist& list, int32_t targets) {
-    index_stale_ = false;
-    extra_head_.assign(targets, -1);
-    extra_next_.clear();
-    extra_source_.clear();
-    const size_t total = list.target.size();
-    lister_start_.assign(targets + 1, 0);
-    for (size_t e = 0; e < total; ++e) ++lister_start_[list.target[e] + 1];
-    for (int32_t j = 0; j < targets; ++j) lister_start_[j + 1] += lister_start_[j];
-    lister_.resize(total);
-    std::vector<int64_t> fill(lister_start_.begin(), lister_start_.end() - 1);
-    for (size_t e = 0; e < total; ++e) lister_[fill[list.target[e]]++] = list.source_of(static_cast<int64_t>(e));
   }
 };
 

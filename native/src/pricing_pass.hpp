@@ -56,14 +56,6 @@ class PricingPass {
     }
     return refresh_by_scan();
   }
-  // The sources the last pass found violating, in source order.
-  const std::vector<int32_t>& violators() const { return violators_; }
-  // Violations at few sources (at most 1/64 of them): the tail of a solve, where event
-  // pricing pays.
-  bool few_violators() const { return static_cast<int64_t>(violators_.size()) * 64 <= ns_; }
-  // Whether the last pass rewrote every source's dynamic list (else only the violators').
-  bool rewrote_every_list() const { return rewrote_every_list_; }
-
   // Each source lists `fixed` = 12 candidates (its cheapest targets, chosen in the first
   // pass) and `dynamic` more: its arcs of least reduced cost at the last pass that rewrote
   // it, 6 times the targets a source has on average (at least 6, at most 32). Short lists
@@ -92,8 +84,6 @@ class PricingPass {
   const double* pi_ = nullptr;
   const double* magnitude_ = nullptr;
   const int32_t* parent_ = nullptr;
-  std::vector<int32_t> violators_;
-  bool rewrote_every_list_ = true;
   // Passes skip what moved together. Since the last pass an arc's reduced cost has changed
   // by the rise of its target's potential less that of its source, so where no target of
   // a k-d node rose less than the source, the node's arcs are no worse than then. What "no
@@ -122,7 +112,6 @@ class PricingPass {
   int64_t refresh_by_scan() {
     const int fixed = fixed_count(), dynamic = dynamic_count(), k = fixed + dynamic;
     const bool first = allocate_shortlist();
-    rewrote_every_list_ = true;
     std::atomic<bool> cancelled{false};
     std::vector<std::vector<int32_t>> bad_sources(threads_);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
@@ -154,13 +143,13 @@ class PricingPass {
       }
     });
     if (cancelled) return -1;
-    return gather_violators(bad_sources);
+    return count_violators(bad_sources);
   }
-  // The violating sources of a pass's threads, in source order; returns their number.
-  int64_t gather_violators(const std::vector<std::vector<int32_t>>& per_thread) {
-    violators_.clear();
-    for (const auto& part : per_thread) violators_.insert(violators_.end(), part.begin(), part.end());
-    return static_cast<int64_t>(violators_.size());
+  // How many violating sources a pass's threads found.
+  static int64_t count_violators(const std::vector<std::vector<int32_t>>& per_thread) {
+    int64_t count = 0;
+    for (const auto& part : per_thread) count += static_cast<int64_t>(part.size());
+    return count;
   }
 
   // The same pass through the k-d tree. Keys are c_ij + pi_t[j] (the reduced cost plus the
@@ -268,10 +257,7 @@ class PricingPass {
     });
     if (cancelled) return -1;
     if (from_targets && !search_settled(bad_sources.back())) return -1;
-    const int64_t violating = gather_violators(bad_sources);
-    if (from_targets) std::sort(violators_.begin(), violators_.end());  // in source order, as a plain pass
-    rewrote_every_list_ = !least_only;
-    return violating;
+    return count_violators(bad_sources);
   }
   // Source i's bound from the last pass carried over its rise since then.
   double carried_err(int32_t i, double rise) const { return settle_err_[i] + 2.01 * kUnitRoundoff * std::fabs(rise); }

@@ -2,8 +2,8 @@
 // random trees, random re-hangs as a pivot makes them (cut a subtree, re-root it at one of
 // its nodes, hang it from a node outside, shift its potentials). After every re-hang each
 // node's subtree in the tour must hold exactly the nodes of its naive subtree, every
-// potential must equal the naive one (shifts are integers, so the sums are exact), the
-// nodes reported as moved must be the re-hung subtree, and the blocks must stay consistent.
+// potential must equal the naive one (shifts are integers, so the sums are exact), and the
+// blocks must stay consistent.
 // Prints one line per case: "tour nodes N capacity C rehangs R mismatches K blocks B ...".
 #include <cstdio>
 #include <random>
@@ -90,15 +90,7 @@ int64_t run_case(int32_t nodes, int32_t capacity, int rehangs, uint32_t seed, in
       path.push_back(v);
       if (v == w) break;
     }
-    std::vector<char> moved(nodes, 0);
-    int64_t reported_tokens = -1;
-    const bool want_nodes = (step % 2) == 0;
-    tour.rehang(path, p, shift, [&](int64_t tokens) { return reported_tokens = tokens, want_nodes; },
-                [&](int32_t u) { moved[u] = 1; });
-    int64_t subtree_nodes = 0;
-    for (int32_t u = 0; u < nodes; ++u) subtree_nodes += inside[u];
-    if (reported_tokens != 3 * subtree_nodes - 2) ++mismatches;
-    if (want_nodes && moved != inside) ++mismatches;
+    tour.rehang(path, p, shift);
     for (int32_t u = 0; u < nodes; ++u)
       if (inside[u]) naive.potential[u] += shift;
     for (size_t h = path.size() - 1; h > 0; --h) naive.parent[path[h]] = path[h - 1];

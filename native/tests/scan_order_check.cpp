@@ -4,10 +4,14 @@
 // being the last group's), source_at(k) must be the source k single steps on, and a jump of
 // k slots must land where k single steps do. Then random eligibility patterns (none, one,
 // clusters, everything): the search must return the first eligible source in scan order
-// (or -1 when there is none, after a whole cycle), and the search shared with a partner
-// thread must return the same arc and leave the scan at the same place.
+// (or -1 when there is none, after a whole cycle) — in the scattered tail, the first
+// eligible source within 32 of the last pivot's entering source, then of its leaving
+// source, before that — and the search shared with a partner thread must return the same
+// arc and leave the scan at the same place.
 // Prints one line per case: "scan sources N stride S cycles C mismatches K".
+#include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <random>
 #include <vector>
 
@@ -56,12 +60,20 @@ int64_t check_search(int32_t n, std::vector<char>& eligible, std::mt19937_64& rn
   auto best = [&](int32_t i) { return owner.best_in_list_of(i); };
   di::BlockSearchPricing alone, shared;
   alone.start_round(list), shared.start_round(list);
-  for (int64_t k = std::uniform_int_distribution<int64_t>(0, alone.slots() - 1)(rng); k > 0; --k)
-    alone.advance(), shared.advance();
+  const int64_t skip = std::uniform_int_distribution<int64_t>(0, alone.order().slots() - 1)(rng);
+  alone.skip(skip), shared.skip(skip);
   di::ScanPartner<Owner> partner(owner);
+  int32_t entering = -1, leaving = -1;  // the last pivot's ends, as the tests below make them
   for (int search = 0; search < 300; ++search) {
-    int64_t expected = -1;  // the first eligible source in scan order from the current slot
+    int64_t expected = -1;
     const di::ScanOrder& order = alone.order();
+    if (order.stride != 1)  // the tail: first the sources next to the last pivot's ends
+      for (const int32_t centre : {entering, leaving}) {
+        for (int32_t i = std::max(0, centre - 32); centre >= 0 && i <= std::min(n - 1, centre + 32) && expected < 0; ++i)
+          if (eligible[i]) expected = int64_t(i) * 3 + 1;
+        if (expected >= 0) break;
+      }
+    // Else the first eligible source in scan order from the current slot.
     for (int64_t k = 0; k < order.slots() && expected < 0; ++k) {
       const int32_t i = order.source_at(k);
       if (i >= 0 && eligible[i]) expected = int64_t(i) * 3 + 1;
@@ -73,6 +85,9 @@ int64_t check_search(int32_t n, std::vector<char>& eligible, std::mt19937_64& rn
     bad += alone.order().group != shared.order().group || alone.order().offset != shared.order().offset;
     bad += alone.order().stride != shared.order().stride;
     if (a < 0) break;
+    entering = static_cast<int32_t>(a / 3);
+    leaving = std::uniform_int_distribution<int32_t>(-1, n - 1)(rng);  // -1: an arc to the root
+    alone.pivoted(entering, leaving), shared.pivoted(entering, leaving);
     if (rng() % 2) eligible[a / 3] = 0;  // as a pivot would make it, sometimes
     if (rng() % 8 == 0) eligible[std::uniform_int_distribution<int32_t>(0, n - 1)(rng)] = 1;
   }
@@ -119,6 +134,28 @@ int main() {
       bad += check_search(n, eligible, rng, scattered);
       ++cases;
     }
+  }
+  // The windows' edges: with the scan's own next source eligible too, a source 32 from the
+  // last pivot's end enters first, and one 33 away does not.
+  for (int32_t offset : {-33, -32, 32, 33}) {
+    const int32_t n = 12000, centre = 5000;
+    std::vector<char> eligible(n, 0);
+    di::Shortlist list;
+    list.allocate(n, 1, 0);
+    Owner owner{&eligible};
+    di::BlockSearchPricing search;
+    search.start_round(list);
+    while (search.order().stride == 1) {  // the tail begins once searches are long
+      eligible[search.order().source_at(100)] = 1;
+      const int64_t a = search.find_entering_arc(list, [&](int32_t i) { return owner.best_in_list_of(i); });
+      eligible[a / 3] = 0;
+    }
+    search.pivoted(-1, centre);
+    const int32_t next = search.order().current() >= 0 ? search.order().current() : search.order().source_at(1);
+    eligible[next] = eligible[centre + offset] = 1;
+    const int64_t a = search.find_entering_arc(list, [&](int32_t i) { return owner.best_in_list_of(i); });
+    bad += a / 3 != (std::abs(offset) <= 32 ? centre + offset : next);
+    ++cases;
   }
   std::printf("search cases %lld scattered searches %lld mismatches %lld\n", (long long)cases, (long long)scattered,
               (long long)bad);
