@@ -8,8 +8,8 @@
 //    updates, ratio tests and degeneracy decisions are exact integer arithmetic.
 //  * Arcs are never stored. Pricing scans a shortlist (the k cheapest targets of every
 //    source under the current duals, cost cached) with block search (in a round's tail,
-//    the sources next to the last pivot's two ends first); when the shortlist has no eligible arc, a
-//    pricing pass over all n*m pairs (both cores) refreshes it.
+//    the sources next to the last pivot's two ends first); when the shortlist has no
+//    eligible arc, a pricing pass over all n*m pairs (both cores) refreshes it.
 //    For geometric costs that pass is a branch-and-bound search in a k-d tree over the
 //    targets (cost lower bound to a box + least target potential in it), which skips
 //    whole regions that provably hold no better arc; for dense costs it is a plain scan.

@@ -60,8 +60,7 @@ struct ScanOrder {
     if (n == sources) return;
     sources = n, groups = (n + kGroup - 1) / kGroup, stride = 1, group = 0, offset = 0;
   }
-  static int64_t slots_for(int32_t n) { return (static_cast<int64_t>(n) + kGroup - 1) / kGroup * kGroup; }
-  int64_t slots() const { return slots_for(sources); }
+  int64_t slots() const { return static_cast<int64_t>(groups) * kGroup; }
   // The source `k` slots on from the current one (0 <= k < slots()), or -1 for an empty slot.
   int32_t source_at(int64_t k) const {
     const int64_t o = offset + k;
@@ -191,9 +190,9 @@ class BlockSearchPricing {
 
 // Two threads pricing one block search: from the scan order's current slot, the pivoting
 // thread prices the slots at even offsets and the partner those at odd offsets, each
-// stopping at its first eligible source or once it is past the other's; the search's answer is the first of the
-// two, which is the serial search's answer (the first source in scan order with an
-// eligible arc). Both threads only read while they search (lists, potentials), and
+// stopping at its first eligible source or once it is past the other's; the search's
+// answer is the first of the two, which is the serial search's answer (the first source
+// in scan order with an eligible arc). Both threads only read while they search (lists, potentials), and
 // first_eligible returns only once the partner has stopped, so the pivot that follows
 // changes nothing the partner reads: no data is shared but the atomics below. Between
 // searches the partner spins (the pivots are microseconds apart); it lives for one round.
