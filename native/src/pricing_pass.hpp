@@ -154,9 +154,13 @@ class PricingPass {
 
   // The same pass through the k-d tree. Keys are c_ij + pi_t[j] (the reduced cost plus the
   // source's own potential), so the k least keys of a source are its k least reduced
-  // costs, and its arcs outside them are no better than the k-th. On the first pass the
-  // static candidates are chosen by c_ij + guide_[j] (a coarse solution's target duals,
-  // when the caller has one; plain cost otherwise).
+  // costs, and its arcs outside them are no better than the k-th. The first pass fills
+  // each whole list (fixed and dynamic) with the source's least c_ij + guide_[j] (a
+  // coarse solution's target duals, when the caller has one; plain cost otherwise) and
+  // certifies nothing: a pass under the start's potentials would find almost every
+  // source violating and rewrite the lists the guide just chose, at the price of a
+  // second search per source (1.05-1.24x slower solves on DOTmark-style 256² pairs, 100k
+  // random points and 20k on the sphere). Every later pass is a least-only one.
   int64_t refresh_by_tree() {
     const int fixed = fixed_count(), dynamic = dynamic_count(), k = fixed + dynamic;
     const bool first = allocate_shortlist();
@@ -169,7 +173,7 @@ class PricingPass {
       const double* h = guide_.empty() ? zeros.data() : guide_.data();
       set_tree_heights(h);
       parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
-        TopK by_guide(fixed);
+        TopK by_guide(k);
         for (int32_t i = lo; i < hi; ++i) {
           if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
             cancelled = true;
@@ -181,24 +185,23 @@ class PricingPass {
         }
       });
       if (cancelled) return -1;
+      return ns_;  // not priced: every source counts as violating
     }
     set_tree_heights(piv);
-    // After the first pass a pass only looks for each source's least reduced cost (a far
-    // cheaper search, and just as much a certificate when nothing violates) and rewrites
-    // the lists of the sources that violate; it skips what moved together since the last
-    // pass (see least_rise_).
-    const int64_t violating = tree_pass(fixed, dynamic, !first);
+    // A pass only looks for each source's least reduced cost (a far cheaper search, and
+    // just as much a certificate when nothing violates) and rewrites the lists of the
+    // sources that violate; it skips what moved together since the last pass (see
+    // least_rise_).
+    const int64_t violating = tree_pass(dynamic);
     pass_pi_.assign(pi_, pi_ + ns_ + mt_ + 1);
     return violating;
   }
-  // One pass over the sources: least-only (each source's least reduced cost, skipping what
-  // moved together; lists rewritten only where it violates) or not (every dynamic list
-  // rewritten).
-  int64_t tree_pass(int fixed, int dynamic, bool least_only) {
-    const int k = fixed + dynamic;
+  // One pass over the sources: each source's least reduced cost, skipping what moved
+  // together; the dynamic lists of the sources that violate are rewritten.
+  int64_t tree_pass(int dynamic) {
     const double* piv = pi_ + ns_;
     const double* magv = magnitude_ + ns_;
-    const bool skip_moved = least_only && set_least_rise();
+    const bool skip_moved = set_least_rise();
     settle_err_.resize(ns_, std::numeric_limits<double>::infinity());
     // Late in a solve most sources have not moved since the last pass, and only the few
     // targets whose potentials fell can have gained a violating arc from them: those
@@ -208,7 +211,7 @@ class PricingPass {
     std::atomic<bool> cancelled{false};
     std::vector<std::vector<int32_t>> bad_sources(threads_ + 1);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
-      TopK by_reduced(dynamic), least(1);
+      TopK by_reduced(dynamic), found(1);
       std::vector<std::pair<int32_t, double>> stack;
       for (int32_t i = lo; i < hi; ++i) {
         if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
@@ -217,17 +220,15 @@ class PricingPass {
         }
         if (from_targets && settled_[i]) continue;
         const double* xq = c_.source_points() + static_cast<size_t>(i) * tree_->dim();
-        const size_t base = static_cast<size_t>(i) * k;
         const double pu = pi_[i], mu = magnitude_[i];
         // Skipped arcs stay above -(carried bound) >= -(tol - 4u) mu: never a violation.
         const double rise = skip_moved ? pu - pass_pi_[i] : 0.0;
         const double carried = carried_err(i, rise);
         const double* rise_p = skip_moved && carried <= (tolerance_ - 4 * kUnitRoundoff) * mu ? &rise : nullptr;
-        TopK& found = least_only ? least : by_reduced;
         found.clear();
         // Its tree arc to its parent has the key pu (reduced cost 0): offered first, it
         // lets the search prune from the start.
-        if (least_only && parent_[i] != root_) {
+        if (parent_[i] != root_) {
           const int32_t j = parent_[i] - ns_;
           const double c = c_(i, j);
           found.offer(c + piv[j], c, j);
@@ -248,10 +249,8 @@ class PricingPass {
         for (int q = 0; q < found.size; ++q) least_key = std::min(least_key, found.key[q]);
         settle(i, least_key, violator >= 0, rise_p ? carried : 0.0);
         if (violator >= 0) {
-          if (least_only) by_reduced.clear(), search_least(i, xq, by_reduced, stack, piv);
+          by_reduced.clear(), search_least(i, xq, by_reduced, stack, piv);
           keep_list(i, by_reduced, violator, violator_cost), bad_sources[t].push_back(i);
-        } else if (!least_only) {
-          by_reduced.write(&list_->target[base + fixed], &list_->cost[base + fixed]);
         }
       }
     });
