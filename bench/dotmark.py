@@ -95,6 +95,8 @@ def main():
     ap.add_argument("--repeats", type=int, default=5,
                     help="timed runs of ours per pair up to 128^2 (min reported), round-robin over the pairs of a "
                          "size: one identical solve here varies by up to ~40 %% between minutes")
+    ap.add_argument("--repeats-256", type=int, default=3,
+                    help="the same at 256^2 (a solve takes seconds there; 512^2 is timed by one run)")
     ap.add_argument("--extra-seeds", type=int, nargs="*", default=[1, 2],
                     help="more pairs of every class at --extra-size (1 thread): one seed is one pair, not a class")
     ap.add_argument("--extra-size", type=int, default=128)
@@ -149,7 +151,7 @@ def main():
                 row["pot_emd"] = {"seconds": secs, "runs": 1, "peak_mb": mb, "cost": cost}
                 row["cost_rel_diff"] = abs(row["ours_1t"]["cost"] - cost) / cost
             size_rows.append(row)
-        time_round_robin(timed, args.repeats if size <= 128 else 1)
+        time_round_robin(timed, args.repeats if size <= 128 else args.repeats_256 if size <= 256 else 1)
         for row in size_rows:
             kind = row["class"]
             rows.append(row)

@@ -127,7 +127,10 @@ def dotmark_table():
                       (f" (3.11: {alt_worst['class']} seed {alt_worst['seed']}, {sec(alt_worst['ours_1t']['min'])} s)"
                        if alt_worst else "") + ".")
     runs = max(r["ours_1t"]["runs"] for r in data["rows"] if r["size"] <= 128)
-    return "\n".join(lines) + f"\n\nFrom {provenance(data, 'dotmark-py313.json')}; ours the min of {runs} runs up to 128², taken round-robin over the pairs of a size (a slow spell of the machine then costs every pair one run), one run from 256²; POT one run" + \
+    runs_256 = max((r["ours_1t"]["runs"] for r in data["rows"] if r["size"] == 256), default=1)
+    at_256 = f", of {runs_256} at 256²" if runs_256 > 1 else ""
+    after = "512²" if runs_256 > 1 else "256²"
+    return "\n".join(lines) + f"\n\nFrom {provenance(data, 'dotmark-py313.json')}; ours the min of {runs} runs up to 128²{at_256}, taken round-robin over the pairs of a size (a slow spell of the machine then costs every pair one run), one run from {after}; POT one run" + \
         (". Certificate failures: " + "; ".join(failures) if failures else ", every certificate checked.") + \
         extra_text + "\n\n" + DOTMARK_ANCHORS
 

@@ -430,8 +430,8 @@ class PricingPass {
         }
         continue;
       }
-      const double b0 = node_bound(xq, ch), b1 = node_bound(xq, ch + 1);
       const double limit = top.threshold();
+      const double b0 = node_bound(*tree_, xq, ch, limit), b1 = node_bound(*tree_, xq, ch + 1, limit);
       // Push the farther child first so the nearer one is searched first.
       if (b0 <= b1) {
         if (b1 < limit) stack.emplace_back(ch + 1, b1);
@@ -447,11 +447,13 @@ class PricingPass {
   void set_tree_heights(const double* h) { tree_->set_heights(h, c_.uses_planes() ? c_.target_points() : nullptr); }
 
   // A lower bound of cost + height from xq to the targets of a tree node: the box's
-  // distance plus the node's least height, or through the plane under its heights.
+  // distance plus the node's least height, or through the plane under its heights. Where
+  // the first already reaches `limit` (the node will be skipped), the plane is not tried.
   double node_bound(const double* xq, int32_t node) const { return node_bound(*tree_, xq, node); }
-  double node_bound(const KdTree& tree, const double* xq, int32_t node) const {
+  double node_bound(const KdTree& tree, const double* xq, int32_t node,
+                    double limit = std::numeric_limits<double>::infinity()) const {
     const double plain = c_.box_bound(xq, tree.lo(node), tree.hi(node)) + tree.least(node);
-    if (!tree.has_planes()) return plain;
+    if (!tree.has_planes() || plain >= limit) return plain;
     return std::max(plain, c_.plane_bound(xq, tree.lo(node), tree.hi(node), tree.plane(node)));
   }
 
