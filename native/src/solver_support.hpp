@@ -91,19 +91,20 @@ inline int64_t fixed_point_total(int64_t n, int64_t m) {
 // body(lo, hi, t) over rows [0, count), on `threads` threads (t: which one). The rows go out
 // in chunks of ~1/32 of a thread's share, each to the first thread free: a pass after the
 // first round searches only the sources that moved, which sit together, so halves fixed in
-// advance left one thread with most of the work (two-thread solves of DOTmark-style 256²
-// pairs 1.09-1.11x faster with chunks). A thread may get several chunks, one at a time.
+// advance left one thread with most of the work (the passes of CauchyDensity 256²'s fine
+// level ran 1.45-1.54x faster on two threads than on one with halves, 1.74x with chunks).
+// A thread may get several chunks, one at a time.
 template <class Body>
 void parallel_rows(int32_t count, int threads, Body body) {
   if (threads <= 1 || count < 256) {
     body(0, count, 0);
     return;
   }
-  const int32_t chunk = std::max<int32_t>(256, count / (threads * 32));
-  std::atomic<int32_t> next{0};
+  const int64_t chunk = std::max<int64_t>(256, count / (threads * 32));
+  std::atomic<int64_t> next{0};  // 64 bits: it runs past count by up to a chunk a thread
   on_threads(threads, [&](int t) {
-    for (int32_t lo; (lo = next.fetch_add(chunk, std::memory_order_relaxed)) < count;)
-      body(lo, std::min(count, lo + chunk), t);
+    for (int64_t lo; (lo = next.fetch_add(chunk, std::memory_order_relaxed)) < count;)
+      body(static_cast<int32_t>(lo), static_cast<int32_t>(std::min<int64_t>(count, lo + chunk)), t);
   });
 }
 
