@@ -209,7 +209,13 @@ def solve(a, b, metric, x, y, cost, periods, p, threads, shortlist, tolerance, b
     worker = threading.Thread(target=work, name="di-transport", daemon=True)
     worker.start()
     stopped_by = None
+
+    def report():
+        info = control.progress()
+        budget.report("transport", None, f"{info['phase']}: {info['iterations']} pivots, {info['rounds']} pricing rounds")
+
     try:
+        reported = False
         while not done.wait(POLL_SECONDS):
             if budget.cancelled():
                 control.cancel()
@@ -217,9 +223,11 @@ def solve(a, b, metric, x, y, cost, periods, p, threads, shortlist, tolerance, b
                 stopped_by = "time_limit"
                 control.cancel()
             if budget.progress is not None:
-                info = control.progress()
-                budget.report("transport", None, f"{info['phase']}: {info['iterations']} pivots, "
-                                                 f"{info['rounds']} pricing rounds")
+                report()
+                reported = True
+        # A solve shorter than one poll still reports once, when it is done.
+        if budget.progress is not None and not reported:
+            report()
     finally:
         if not done.is_set():
             control.cancel()
