@@ -40,6 +40,8 @@ class KdTree {
     child_.assign(1, -1);
     lo_.clear();
     hi_.clear();
+    plane_.clear();
+    fitted_.clear();
     for (size_t node = 0; node < begin_.size(); ++node) {
       const int32_t b = begin_[node], e = end_[node];
       // Tight box of the node's points.
@@ -76,6 +78,8 @@ class KdTree {
   const double* hi(int32_t node) const { return &hi_[static_cast<size_t>(node) * dim_]; }
   double least(int32_t node) const { return least_[node]; }
   bool has_planes() const { return !plane_.empty(); }
+  // How many nodes the last set_heights kept the plane of, shifted (see fit_planes).
+  int32_t shifted_planes() const { return shifted_; }
   // alpha, beta[dim], and the magnitude of the terms alpha was computed from (for slack).
   const double* plane(int32_t node) const { return &plane_[static_cast<size_t>(node) * (dim_ + 2)]; }
 
@@ -92,23 +96,45 @@ class KdTree {
         least_[node] = best;
       }
     }
-    if (points && dim_ <= kMaxPlaneDim) fit_planes(height, points);
-    else plane_.clear();
+    if (points && dim_ <= kMaxPlaneDim) {
+      fit_planes(height, points);
+      fitted_.assign(height, height + (nodes() ? end_[0] : 0));
+    } else {
+      plane_.clear(), fitted_.clear();
+    }
   }
 
  private:
   // Per node the moments of its (y, h) from its children's (leaves from their points),
   // then the least-squares slope and the offset that puts the plane under every point.
+  // A node whose heights all rose by the same amount since the last fit (to within 1e-12
+  // of its plane's magnitude: far inside plane_bound's slack) keeps its slope, which a
+  // refit would find again, and its offset rises by the least rise: the plane stays under
+  // every height without a pass over its points. Between two pricing passes most nodes
+  // moved with one subtree of the spanning tree or not at all.
   void fit_planes(const double* height, const double* points) {
     const int d = dim_, w = 2 + d + d * d + d;  // count, sum h, sum y, sum y y^T, sum y h
     std::vector<double>& mom = moments_;  // kept between calls: one fit per pricing pass
     mom.assign(static_cast<size_t>(nodes()) * w, 0.0);
+    const bool incremental = plane_.size() == static_cast<size_t>(nodes()) * (d + 2) && !fitted_.empty();
+    if (incremental) rise_lo_.resize(nodes()), rise_hi_.resize(nodes());
+    shifted_ = 0;
     for (int32_t node = nodes() - 1; node >= 0; --node) {
       double* m = &mom[static_cast<size_t>(node) * w];
       const int32_t c = child_[node];
       if (c >= 0) {
         for (int k = 0; k < w; ++k) m[k] = mom[static_cast<size_t>(c) * w + k] + mom[static_cast<size_t>(c + 1) * w + k];
+        if (incremental)
+          rise_lo_[node] = std::min(rise_lo_[c], rise_lo_[c + 1]), rise_hi_[node] = std::max(rise_hi_[c], rise_hi_[c + 1]);
         continue;
+      }
+      if (incremental) {
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        for (int32_t j = begin_[node]; j < end_[node]; ++j) {
+          const double r = height[j] - fitted_[j];
+          lo = std::min(lo, r), hi = std::max(hi, r);
+        }
+        rise_lo_[node] = lo, rise_hi_[node] = hi;
       }
       for (int32_t j = begin_[node]; j < end_[node]; ++j) {
         const double* y = points + static_cast<size_t>(j) * d;
@@ -120,12 +146,23 @@ class KdTree {
         }
       }
     }
-    plane_.assign(static_cast<size_t>(nodes()) * (d + 2), 0.0);
+    if (!incremental) plane_.assign(static_cast<size_t>(nodes()) * (d + 2), 0.0);
     double sys[kMaxPlaneDim * (kMaxPlaneDim + 1)];
     for (int32_t node = 0; node < nodes(); ++node) {
       const double* m = &mom[static_cast<size_t>(node) * w];
       double* out = &plane_[static_cast<size_t>(node) * (d + 2)];
       double* beta = out + 1;
+      if (incremental) {
+        const double lo = rise_lo_[node], hi = rise_hi_[node];
+        // The rounding of lo and of the sum is a few ulps of the magnitude, which `size`
+        // takes on: plane_bound lowers the bound by 1e-10 of it.
+        if (hi - lo <= 1e-12 * (std::fabs(out[0]) + out[d + 1])) {
+          out[0] += lo;
+          out[d + 1] += std::max(std::fabs(lo), std::fabs(hi));
+          ++shifted_;
+          continue;
+        }
+      }
       // Covariance of y and of (y, h): Cov beta = cov_yh, solved with partial pivoting; a
       // direction without spread gets no slope.
       const double n = m[0];
@@ -190,6 +227,9 @@ class KdTree {
   int dim_ = 0;
   std::vector<int32_t> order_, begin_, end_, child_;
   std::vector<double> lo_, hi_, least_, plane_, moments_;
+  int32_t shifted_ = 0;
+  std::vector<double> fitted_;            // the heights the planes were last set for
+  std::vector<double> rise_lo_, rise_hi_;  // per node, its heights' least and largest rise since then
 };
 
 }  // namespace di

@@ -4,9 +4,11 @@
 // must not exceed the least key c(x, y_j) + h_j over the node's points, computed as the
 // solver computes it. Height fields: smooth (like potentials near optimum, where the plane
 // should be the tighter bound), rough random, and smooth with a few huge values (targets on
-// the artificial root arcs).
+// the artificial root arcs), each set three times on one tree (planes fitted, then shifted
+// where the heights rose together).
 //
-//   bound_check            prints "field dim offset nodes*queries violations tighter" lines
+//   bound_check            prints "field dim offset nodes*queries violations tighter shifted"
+//                          lines (shifted: planes kept by a shift over the later settings)
 //                          and exits 1 if any bound exceeded a key.
 #include <cmath>
 #include <cstdio>
@@ -40,8 +42,21 @@ static int check(int field, double offset, std::mt19937_64& rng) {
     if (field == 1) h[j] = u(rng) * 3.0 - 1.5;
     else h[j] = -0.8 * q + 0.7 * lin + 1e-4 * u(rng) + (field == 2 && j % 97 == 0 ? 1e6 : 0.0);
   }
+  long checked = 0, violations = 0, tighter = 0, shifted = 0;
+  // Three settings of the heights on one tree: the planes fitted, then shifted where the
+  // heights rose together (the half below a cut by one amount, the rest by another, as a
+  // pivot shifts a subtree; ulps of noise on some), then once more.
+  for (int round = 0; round < 3; ++round) {
+  if (round > 0) {
+    const double cut = 0.3 + 0.2 * round + offset, below = round == 1 ? 1.87 : -0.5e3, above = round == 1 ? -3.5 : 0.0;
+    for (int j = 0; j < m; ++j) {
+      const double* p = cost.target_points() + static_cast<size_t>(j) * D;
+      h[j] += p[0] < cut ? below : above;
+      if (j % 5 == 0) h[j] = std::nextafter(h[j], -INFINITY);
+    }
+  }
   tree.set_heights(h.data(), cost.target_points());
-  long checked = 0, violations = 0, tighter = 0;
+  shifted += tree.shifted_planes();
   for (int i = 0; i < n; ++i) {
     const double* xq = cost.source_points() + static_cast<size_t>(i) * D;
     for (int32_t node = 0; node < tree.nodes(); ++node) {
@@ -57,7 +72,9 @@ static int check(int field, double offset, std::mt19937_64& rng) {
       tighter += plane > plain;
     }
   }
-  std::printf("field %d dim %d offset %g checked %ld violations %ld tighter %ld\n", field, D, offset, checked, violations, tighter);
+  }
+  std::printf("field %d dim %d offset %g checked %ld violations %ld tighter %ld shifted %ld\n", field, D, offset, checked,
+              violations, tighter, shifted);
   return violations > 0;
 }
 
