@@ -78,8 +78,10 @@ class KdTree {
   const double* hi(int32_t node) const { return &hi_[static_cast<size_t>(node) * dim_]; }
   double least(int32_t node) const { return least_[node]; }
   bool has_planes() const { return !plane_.empty(); }
-  // How many nodes the last set_heights kept the plane of, shifted (see fit_planes).
+  // How many nodes the last set_heights kept the plane of, shifted, and how many of those
+  // heights had not risen together (see fit_planes).
   int32_t shifted_planes() const { return shifted_; }
+  int32_t loosened_planes() const { return loosened_; }
   // alpha, beta[dim], and the magnitude of the terms alpha was computed from (for slack).
   const double* plane(int32_t node) const { return &plane_[static_cast<size_t>(node) * (dim_ + 2)]; }
 
@@ -112,13 +114,22 @@ class KdTree {
   // refit would find again, and its offset rises by the least rise: the plane stays under
   // every height without a pass over its points. Between two pricing passes most nodes
   // moved with one subtree of the spanning tree or not at all.
+  // The refits left are of the few large nodes that straddle the moved subtrees' edges,
+  // and they cost the most (the root's is a pass over every point: counted on a
+  // CauchyDensity 256² pair, nodes of 1024 or more points made 65-99 % of a pass's refit
+  // work). A large node's plane is shifted by its least rise even when its heights did not
+  // rise together, which leaves it below them by at most the spread of the rises, until
+  // that looseness adds up to kLoosest of the squared diagonal of its box (the squared
+  // Euclidean cost across it, the only cost planes serve). A loose plane only lets a
+  // search look at its node's two children, which have bounds of their own.
   void fit_planes(const double* height, const double* points) {
     const int d = dim_, w = 2 + d + d * d + d;  // count, sum h, sum y, sum y y^T, sum y h
     std::vector<double>& mom = moments_;  // kept between calls: one fit per pricing pass
     mom.assign(static_cast<size_t>(nodes()) * w, 0.0);
     const bool incremental = plane_.size() == static_cast<size_t>(nodes()) * (d + 2) && !fitted_.empty();
     if (incremental) rise_lo_.resize(nodes()), rise_hi_.resize(nodes());
-    shifted_ = 0;
+    else loose_.assign(nodes(), 0.0);
+    shifted_ = loosened_ = 0;
     for (int32_t node = nodes() - 1; node >= 0; --node) {
       double* m = &mom[static_cast<size_t>(node) * w];
       const int32_t c = child_[node];
@@ -156,13 +167,17 @@ class KdTree {
         const double lo = rise_lo_[node], hi = rise_hi_[node];
         // The rounding of lo and of the sum is a few ulps of the magnitude, which `size`
         // takes on: plane_bound lowers the bound by 1e-10 of it.
-        if (hi - lo <= 1e-12 * (std::fabs(out[0]) + out[d + 1])) {
+        const bool together = hi - lo <= 1e-12 * (std::fabs(out[0]) + out[d + 1]);
+        const bool may_loosen = end_[node] - begin_[node] >= kLooseFrom && loose_[node] + (hi - lo) <= kLoosest * diagonal2(node);
+        if (together || may_loosen) {
           out[0] += lo;
           out[d + 1] += std::max(std::fabs(lo), std::fabs(hi));
+          if (!together) loose_[node] += hi - lo, ++loosened_;
           ++shifted_;
           continue;
         }
       }
+      if (!loose_.empty()) loose_[node] = 0.0;
       // Covariance of y and of (y, h): Cov beta = cov_yh, solved with partial pivoting; a
       // direction without spread gets no slope.
       const double n = m[0];
@@ -187,6 +202,14 @@ class KdTree {
       out[0] = alpha;
       out[d + 1] = size;
     }
+  }
+
+  static constexpr int32_t kLooseFrom = 1024;  // points: large nodes' planes may loosen
+  static constexpr double kLoosest = 0.01;
+  double diagonal2(int32_t node) const {
+    double s = 0.0;
+    for (int a = 0; a < dim_; ++a) s += (hi(node)[a] - lo(node)[a]) * (hi(node)[a] - lo(node)[a]);
+    return s;
   }
 
   static void solve_slope(double* sys, int d, double* beta) {
@@ -227,8 +250,9 @@ class KdTree {
   int dim_ = 0;
   std::vector<int32_t> order_, begin_, end_, child_;
   std::vector<double> lo_, hi_, least_, plane_, moments_;
-  int32_t shifted_ = 0;
+  int32_t shifted_ = 0, loosened_ = 0;
   std::vector<double> fitted_;            // the heights the planes were last set for
+  std::vector<double> loose_;             // per node, how far its plane may be below a refit's
   std::vector<double> rise_lo_, rise_hi_;  // per node, its heights' least and largest rise since then
 };
 

@@ -4,11 +4,13 @@
 // must not exceed the least key c(x, y_j) + h_j over the node's points, computed as the
 // solver computes it. Height fields: smooth (like potentials near optimum, where the plane
 // should be the tighter bound), rough random, and smooth with a few huge values (targets on
-// the artificial root arcs), each set three times on one tree (planes fitted, then shifted
-// where the heights rose together).
+// the artificial root arcs); and that each node's plane lies under its heights. Each field
+// is set four times on one tree (planes fitted, then shifted where the heights rose
+// together).
 //
-//   bound_check            prints "field dim offset nodes*queries violations tighter shifted"
-//                          lines (shifted: planes kept by a shift over the later settings)
+//   bound_check            prints "field dim offset nodes*queries violations tighter shifted
+//                          loosened" lines (shifted: planes kept by a shift over the later
+//                          settings; loosened: of those, heights that did not rise together)
 //                          and exits 1 if any bound exceeded a key.
 #include <cmath>
 #include <cstdio>
@@ -42,21 +44,37 @@ static int check(int field, double offset, std::mt19937_64& rng) {
     if (field == 1) h[j] = u(rng) * 3.0 - 1.5;
     else h[j] = -0.8 * q + 0.7 * lin + 1e-4 * u(rng) + (field == 2 && j % 97 == 0 ? 1e6 : 0.0);
   }
-  long checked = 0, violations = 0, tighter = 0, shifted = 0;
-  // Three settings of the heights on one tree: the planes fitted, then shifted where the
-  // heights rose together (the half below a cut by one amount, the rest by another, as a
-  // pivot shifts a subtree; ulps of noise on some), then once more.
-  for (int round = 0; round < 3; ++round) {
+  long checked = 0, violations = 0, tighter = 0, shifted = 0, loosened = 0;
+  // Four settings of the heights on one tree: the planes fitted, then shifted where the
+  // heights rose together (the part below a cut by one amount, the rest by another, as a
+  // pivot shifts a subtree; ulps of noise on some), once more, then every height by its own
+  // rise of at most 1e-3: so little that the root's plane (2,000 points) is shifted by the
+  // least though its heights did not rise together.
+  for (int round = 0; round < 4; ++round) {
   if (round > 0) {
-    const double cut = 0.3 + 0.2 * round + offset, below = round == 1 ? 1.87 : -0.5e3, above = round == 1 ? -3.5 : 0.0;
+    const double steps[4][2] = {{0, 0}, {1.87, -3.5}, {-0.5e3, 0.0}, {0, 0}};  // round 3 draws a rise per height
+    const double cut = 0.3 + 0.2 * round + offset, below = steps[round][0], above = steps[round][1];
     for (int j = 0; j < m; ++j) {
       const double* p = cost.target_points() + static_cast<size_t>(j) * D;
-      h[j] += p[0] < cut ? below : above;
+      h[j] += round == 3 ? 1e-3 * u(rng) : p[0] < cut ? below : above;
       if (j % 5 == 0) h[j] = std::nextafter(h[j], -INFINITY);
     }
   }
   tree.set_heights(h.data(), cost.target_points());
-  shifted += tree.shifted_planes();
+  shifted += tree.shifted_planes(), loosened += tree.loosened_planes();
+  // Every plane lies under its node's heights, to within the slack plane_bound allows.
+  for (int32_t node = 0; node < tree.nodes(); ++node) {
+    const double* pl = tree.plane(node);
+    for (int32_t j = tree.begin(node); j < tree.end(node); ++j) {
+      const double* p = cost.target_points() + static_cast<size_t>(j) * D;
+      double under = pl[0];
+      for (int d = 0; d < D; ++d) under += pl[1 + d] * (p[d] - 0.5 * (tree.lo(node)[d] + tree.hi(node)[d]));
+      if (h[j] < under - 1e-10 * (std::fabs(pl[0]) + pl[D + 1])) {
+        if (violations < 5) std::printf("plane above a height: node %d point %d by %.3g\n", node, j, under - h[j]);
+        ++violations;
+      }
+    }
+  }
   for (int i = 0; i < n; ++i) {
     const double* xq = cost.source_points() + static_cast<size_t>(i) * D;
     for (int32_t node = 0; node < tree.nodes(); ++node) {
@@ -73,8 +91,8 @@ static int check(int field, double offset, std::mt19937_64& rng) {
     }
   }
   }
-  std::printf("field %d dim %d offset %g checked %ld violations %ld tighter %ld shifted %ld\n", field, D, offset, checked,
-              violations, tighter, shifted);
+  std::printf("field %d dim %d offset %g checked %ld violations %ld tighter %ld shifted %ld loosened %ld\n", field, D,
+              offset, checked, violations, tighter, shifted, loosened);
   return violations > 0;
 }
 
