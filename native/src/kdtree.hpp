@@ -23,6 +23,24 @@
 
 namespace di {
 
+// The pending nodes of a depth-first search in a KdTree, each with the bound it was
+// pushed with. Splits are at the median, so a tree of up to 2^31 points is at most 29
+// levels deep, and a search that pushes at most the two children of each node it expands
+// holds at most two a level: a fixed array, no allocation and no call per push.
+struct NodeStack {
+  static constexpr int kCapacity = 64;
+  struct Item {
+    int32_t node;
+    double bound;
+  };
+  Item items[kCapacity];
+  int top = 0;
+  void start() { top = 1, items[0] = {0, -std::numeric_limits<double>::infinity()}; }  // the root
+  bool empty() const { return top == 0; }
+  void push(int32_t node, double bound) { items[top++] = {node, bound}; }
+  Item pop() { return items[--top]; }
+};
+
 class KdTree {
  public:
   static constexpr int32_t kLeafSize = 8;

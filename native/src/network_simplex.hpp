@@ -359,13 +359,11 @@ inline void reorder(std::vector<int32_t>& keep, std::vector<int64_t>& mass, cons
 // coordinates. The same minimum as a scan of every point, visiting a few leaves.
 template <class Cost, class Eval>
 double least_over_tree(const KdTree& tree, const Cost& cost, const double* xq, const double* height, Eval eval,
-                       std::vector<std::pair<int32_t, double>>& stack) {
+                       NodeStack& stack) {
   double best = std::numeric_limits<double>::infinity();
-  stack.clear();
-  stack.emplace_back(0, -std::numeric_limits<double>::infinity());
+  stack.start();
   while (!stack.empty()) {
-    const auto [node, bound] = stack.back();
-    stack.pop_back();
+    const auto [node, bound] = stack.pop();
     if (bound >= best) continue;
     const int32_t ch = tree.child(node);
     if (ch < 0) {
@@ -375,11 +373,11 @@ double least_over_tree(const KdTree& tree, const Cost& cost, const double* xq, c
     const double b0 = cost.box_bound(xq, tree.lo(ch), tree.hi(ch)) + tree.least(ch);
     const double b1 = cost.box_bound(xq, tree.lo(ch + 1), tree.hi(ch + 1)) + tree.least(ch + 1);
     if (b0 <= b1) {  // the nearer child last, so it is searched first
-      if (b1 < best) stack.emplace_back(ch + 1, b1);
-      if (b0 < best) stack.emplace_back(ch, b0);
+      if (b1 < best) stack.push(ch + 1, b1);
+      if (b0 < best) stack.push(ch, b0);
     } else {
-      if (b0 < best) stack.emplace_back(ch, b0);
-      if (b1 < best) stack.emplace_back(ch + 1, b1);
+      if (b0 < best) stack.push(ch, b0);
+      if (b1 < best) stack.push(ch + 1, b1);
     }
   }
   return best;
@@ -481,7 +479,7 @@ Result solve_transport(MakeCost make_cost, int32_t n, int32_t m, const double* a
   for (int32_t i = 0; i < n; ++i)
     if (!src_active[i]) zero_sources.push_back(i);
   if constexpr (Cost::kPrunable) {
-    std::vector<std::pair<int32_t, double>> stack;
+    NodeStack stack;
     const int ed = full.embed_dim();
     if (!zero_targets.empty() && !src_keep.empty()) {
       KdTree sources;

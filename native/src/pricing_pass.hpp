@@ -175,20 +175,20 @@ class PricingPass {
     const double* piv = pi_ + ns_;
     if (first) {
       std::atomic<bool> cancelled{false};
-      std::vector<std::vector<std::pair<int32_t, double>>> stacks(threads_);
       std::vector<double> zeros;
       if (guide_.empty()) zeros.assign(mt_, 0.0);
       const double* h = guide_.empty() ? zeros.data() : guide_.data();
       set_tree_heights(h);
       parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
         TopK by_guide(k);
+        NodeStack stack;
         for (int32_t i = lo; i < hi; ++i) {
           if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
             cancelled = true;
             return;
           }
           by_guide.clear();
-          search_least(i, c_.source_points() + static_cast<size_t>(i) * tree_->dim(), by_guide, stacks[t], h);
+          search_least(i, c_.source_points() + static_cast<size_t>(i) * tree_->dim(), by_guide, stack, h);
           by_guide.write(&list_->target[static_cast<size_t>(i) * k], &list_->cost[static_cast<size_t>(i) * k]);
         }
       });
@@ -220,7 +220,7 @@ class PricingPass {
     std::vector<std::vector<int32_t>> bad_sources(threads_ + 1);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
       TopK by_reduced(dynamic), found(1);
-      std::vector<std::pair<int32_t, double>> stack;
+      NodeStack stack;
       for (int32_t i = lo; i < hi; ++i) {
         if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
           cancelled = true;
@@ -328,7 +328,7 @@ class PricingPass {
     std::vector<std::vector<Hit>> hits(threads_);
     std::atomic<bool> cancelled{false};
     parallel_rows(count, threads_, [&](int32_t lo, int32_t hi, int t) {
-      std::vector<int32_t> stack;
+      NodeStack stack;
       for (int32_t f = lo; f < hi; ++f) {
         if (((f - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
           cancelled = true;
@@ -337,17 +337,16 @@ class PricingPass {
         const int32_t j = fallen_[f];
         const double* yq = c_.target_points() + static_cast<size_t>(j) * tree_->dim();
         const double pv = piv[j];
-        stack.assign(1, 0);
+        stack.start();
         while (!stack.empty()) {
-          const int32_t node = stack.back();
-          stack.pop_back();
+          const int32_t node = stack.pop().node;
           // The bound is below c - pi_s for every source inside; the slack covers the
           // rounding of key < pi_s against it.
           const double bound = node_bound(*source_tree_, yq, node);
           if (bound + pv >= 8 * kUnitRoundoff * (largest + std::fabs(pv) + std::fabs(bound))) continue;
           const int32_t ch = source_tree_->child(node);
           if (ch >= 0) {
-            stack.push_back(ch), stack.push_back(ch + 1);
+            stack.push(ch, 0.0), stack.push(ch + 1, 0.0);
             continue;
           }
           for (int32_t i = source_tree_->begin(node), e = source_tree_->end(node); i < e; ++i) {
@@ -365,7 +364,7 @@ class PricingPass {
       return x.i != y.i ? x.i < y.i : (x.key != y.key ? x.key < y.key : x.j < y.j);
     });
     TopK by_reduced(dynamic_count());
-    std::vector<std::pair<int32_t, double>> stack;
+    NodeStack stack;
     for (size_t h = 0; h < all.size();) {
       const int32_t i = all[h].i;
       const double pu = pi_[i], mu = magnitude_[i];
@@ -413,13 +412,11 @@ class PricingPass {
   // With `skip_above` (the source's own rise since the last pass less rise_slack_, given
   // when its carried bound allows: see settle_err_), nodes whose targets all rose at least
   // that much are skipped too.
-  void search_least(int32_t i, const double* xq, TopK& top, std::vector<std::pair<int32_t, double>>& stack,
+  void search_least(int32_t i, const double* xq, TopK& top, NodeStack& stack,
                     const double* height, const double* skip_above = nullptr) const {
-    stack.clear();
-    stack.emplace_back(0, -std::numeric_limits<double>::infinity());
+    stack.start();
     while (!stack.empty()) {
-      const auto [node, bound] = stack.back();
-      stack.pop_back();
+      const auto [node, bound] = stack.pop();
       if (bound >= top.threshold()) continue;
       if (skip_above && least_rise_[node] >= *skip_above) continue;
       const int32_t ch = tree_->child(node);
@@ -434,11 +431,11 @@ class PricingPass {
       const double b0 = node_bound(*tree_, xq, ch, limit), b1 = node_bound(*tree_, xq, ch + 1, limit);
       // Push the farther child first so the nearer one is searched first.
       if (b0 <= b1) {
-        if (b1 < limit) stack.emplace_back(ch + 1, b1);
-        if (b0 < limit) stack.emplace_back(ch, b0);
+        if (b1 < limit) stack.push(ch + 1, b1);
+        if (b0 < limit) stack.push(ch, b0);
       } else {
-        if (b0 < limit) stack.emplace_back(ch, b0);
-        if (b1 < limit) stack.emplace_back(ch + 1, b1);
+        if (b0 < limit) stack.push(ch, b0);
+        if (b1 < limit) stack.push(ch + 1, b1);
       }
     }
   }
@@ -459,13 +456,10 @@ class PricingPass {
 
   // A target whose arc from source i violates (its cost in `cost`), or -1.
   int32_t any_violation_below(int32_t i, const double* xq, double pu, double mu,
-                              std::vector<std::pair<int32_t, double>>& stack, const double* piv,
-                              const double* magv, double& cost) const {
-    stack.clear();
-    stack.emplace_back(0, -std::numeric_limits<double>::infinity());
+                              NodeStack& stack, const double* piv, const double* magv, double& cost) const {
+    stack.start();
     while (!stack.empty()) {
-      const int32_t node = stack.back().first;
-      stack.pop_back();
+      const int32_t node = stack.pop().node;
       const int32_t ch = tree_->child(node);
       if (ch < 0) {
         for (int32_t j = tree_->begin(node), e = tree_->end(node); j < e; ++j) {
@@ -479,7 +473,7 @@ class PricingPass {
       }
       for (int32_t side = ch; side <= ch + 1; ++side) {
         const double b = node_bound(xq, side);
-        if (b < pu) stack.emplace_back(side, b);
+        if (b < pu) stack.push(side, b);
       }
     }
     return -1;

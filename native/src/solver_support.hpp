@@ -117,26 +117,53 @@ inline bool violates(double r, double c, double mu, double mv, double tolerance,
   return r < 0 && r < -tolerance * (std::fabs(c) + mu + mv + drift);
 }
 
-// The k entries of least key offered so far (k is small; replacements are rare).
+// The k entries of least key offered so far. Once full they are a max-heap on the key, so
+// a replacement costs log k (a search of a first pass keeps 18 and replaces often: the scan
+// for the worst of 18 on each was ~7 % of a solve's instructions); write() lists them by
+// key, ties by index.
 struct TopK {
-  int k, size = 0, worst = 0;
+  int k, size = 0;
   std::vector<double> key, cost;
   std::vector<int32_t> idx;
-  explicit TopK(int k_) : k(k_), key(k_), cost(k_), idx(k_) {}
-  void clear() { size = 0, worst = 0; }
-  double threshold() const { return size < k ? std::numeric_limits<double>::infinity() : key[worst]; }
+  explicit TopK(int k_) : k(k_), key(k_), cost(k_), idx(k_), order_(k_) {}
+  void clear() { size = 0; }
+  double threshold() const { return size < k ? std::numeric_limits<double>::infinity() : key[0]; }
   void offer(double kv, double c, int32_t j) {
     if (size < k) {
       key[size] = kv, cost[size] = c, idx[size] = j;
-      if (++size == k) find_worst();
-    } else if (kv < key[worst]) {
-      key[worst] = kv, cost[worst] = c, idx[worst] = j;
-      find_worst();
+      if (++size == k)
+        for (int q = k / 2 - 1; q >= 0; --q) sift_down(q);
+    } else if (kv < key[0]) {
+      key[0] = kv, cost[0] = c, idx[0] = j;
+      sift_down(0);
     }
   }
-  void find_worst() { worst = static_cast<int>(std::max_element(key.begin(), key.begin() + size) - key.begin()); }
+  // All k places, by key; a list not filled repeats its least.
   void write(int32_t* out_j, double* out_c) const {
-    for (int q = 0; q < k; ++q) out_j[q] = idx[q < size ? q : 0], out_c[q] = cost[q < size ? q : 0];
+    for (int q = 0; q < size; ++q) order_[q] = q;
+    std::sort(order_.begin(), order_.begin() + size, [this](int a, int b) {
+      return key[a] != key[b] ? key[a] < key[b] : idx[a] < idx[b];
+    });
+    for (int q = 0; q < k; ++q) {
+      const int at = size > 0 ? order_[q < size ? q : 0] : 0;
+      out_j[q] = idx[at], out_c[q] = cost[at];
+    }
+  }
+
+ private:
+  mutable std::vector<int> order_;  // write()'s scratch
+  void sift_down(int q) {
+    const double kv = key[q], c = cost[q];
+    const int32_t j = idx[q];
+    for (;;) {
+      int ch = 2 * q + 1;
+      if (ch >= size) break;
+      if (ch + 1 < size && key[ch + 1] > key[ch]) ++ch;
+      if (!(key[ch] > kv)) break;
+      key[q] = key[ch], cost[q] = cost[ch], idx[q] = idx[ch];
+      q = ch;
+    }
+    key[q] = kv, cost[q] = c, idx[q] = j;
   }
 };
 
