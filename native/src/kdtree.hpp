@@ -60,6 +60,7 @@ class KdTree {
     hi_.clear();
     plane_.clear();
     fitted_.clear();
+    moments_.clear();
     for (size_t node = 0; node < begin_.size(); ++node) {
       const int32_t b = begin_[node], e = end_[node];
       // Tight box of the node's points.
@@ -143,7 +144,9 @@ class KdTree {
   void fit_planes(const double* height, const double* points) {
     const int d = dim_, w = 2 + d + d * d + d;  // count, sum h, sum y, sum y y^T, sum y h
     std::vector<double>& mom = moments_;  // kept between calls: one fit per pricing pass
-    mom.assign(static_cast<size_t>(nodes()) * w, 0.0);
+    // The points do not move: their count and moments are summed once, the heights' each time.
+    const bool points_summed = mom.size() == static_cast<size_t>(nodes()) * w;
+    if (!points_summed) mom.assign(static_cast<size_t>(nodes()) * w, 0.0);
     const bool incremental = plane_.size() == static_cast<size_t>(nodes()) * (d + 2) && !fitted_.empty();
     if (incremental) rise_lo_.resize(nodes()), rise_hi_.resize(nodes());
     else loose_.assign(nodes(), 0.0);
@@ -152,7 +155,11 @@ class KdTree {
       double* m = &mom[static_cast<size_t>(node) * w];
       const int32_t c = child_[node];
       if (c >= 0) {
-        for (int k = 0; k < w; ++k) m[k] = mom[static_cast<size_t>(c) * w + k] + mom[static_cast<size_t>(c + 1) * w + k];
+        const double *m0 = &mom[static_cast<size_t>(c) * w], *m1 = &mom[static_cast<size_t>(c + 1) * w];
+        if (!points_summed)
+          for (int k = 0; k < 2 + d + d * d; ++k) m[k] = m0[k] + m1[k];
+        m[1] = m0[1] + m1[1];
+        for (int k = 2 + d + d * d; k < w; ++k) m[k] = m0[k] + m1[k];
         if (incremental)
           rise_lo_[node] = std::min(rise_lo_[c], rise_lo_[c + 1]), rise_hi_[node] = std::max(rise_hi_[c], rise_hi_[c + 1]);
         continue;
@@ -165,13 +172,18 @@ class KdTree {
         }
         rise_lo_[node] = lo, rise_hi_[node] = hi;
       }
+      double* yh = m + 2 + d + d * d;
+      m[1] = 0.0;
+      for (int a = 0; a < d; ++a) yh[a] = 0.0;
       for (int32_t j = begin_[node]; j < end_[node]; ++j) {
         const double* y = points + static_cast<size_t>(j) * d;
-        m[0] += 1, m[1] += height[j];
+        m[1] += height[j];
+        for (int a = 0; a < d; ++a) yh[a] += y[a] * height[j];
+        if (points_summed) continue;
+        m[0] += 1;
         for (int a = 0; a < d; ++a) {
           m[2 + a] += y[a];
           for (int b = 0; b < d; ++b) m[2 + d + a * d + b] += y[a] * y[b];
-          m[2 + d + d * d + a] += y[a] * height[j];
         }
       }
     }
