@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "hot.hpp"
 #include "kdtree.hpp"
 
 namespace di {
@@ -103,7 +104,7 @@ struct EuclideanCost {
   int embed_dim() const { return D > 0 ? D : dim; }
   const double* source_points() const { return xs.data(); }
   const double* target_points() const { return ys.data(); }
-  double box_bound(const double* x, const double* lo, const double* hi) const {
+  DI_HOT double box_bound(const double* x, const double* lo, const double* hi) const {
     const double s = box_gap2(x, lo, hi, D > 0 ? D : dim);
     return p == 2.0 ? s : shaved(power_p(std::sqrt(s), p));
   }
@@ -113,7 +114,7 @@ struct EuclideanCost {
   // so the bound is lowered by far more than their rounding: 1e-10 of their magnitudes,
   // and for the rounding of x' (an ulp of |x| + |beta|) times the distance.
   bool uses_planes() const { return p == 2.0 && (D > 0 ? D : dim) <= KdTree::kMaxPlaneDim; }
-  double plane_bound(const double* x, const double* lo, const double* hi, const double* plane) const {
+  DI_HOT double plane_bound(const double* x, const double* lo, const double* hi, const double* plane) const {
     const int d_count = D > 0 ? D : dim;
     double shifted[D > 0 ? D : KdTree::kMaxPlaneDim], tilt = 0.0, tilt_size = 0.0, bb = 0.0, coords = 0.0;
     const double* beta = plane + 1;
@@ -157,7 +158,7 @@ struct SphereCost {
   int embed_dim() const { return dim; }
   const double* source_points() const { return xs.data(); }
   const double* target_points() const { return ys.data(); }
-  double box_bound(const double* x, const double* lo, const double* hi) const {
+  DI_HOT double box_bound(const double* x, const double* lo, const double* hi) const {
     // Points pass validation with norms within 1e-6 of 1, which moves the atan2 angle of
     // the cost by about that much relative: shave the bound by more.
     const double chord = std::sqrt(box_gap2(x, lo, hi, dim));
@@ -209,7 +210,7 @@ struct TorusCost {
   int embed_dim() const { return dim; }
   const double* source_points() const { return xw.data(); }
   const double* target_points() const { return yw.data(); }
-  double box_bound(const double* x, const double* lo, const double* hi) const {
+  DI_HOT double box_bound(const double* x, const double* lo, const double* hi) const {
     double s = 0.0;
     for (int d = 0; d < dim; ++d) {
       if (x[d] >= lo[d] && x[d] <= hi[d]) continue;

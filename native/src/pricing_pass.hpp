@@ -21,6 +21,7 @@
 #include <utility>
 #include <vector>
 
+#include "hot.hpp"
 #include "kdtree.hpp"
 #include "pricing.hpp"
 #include "solver_support.hpp"
@@ -447,7 +448,7 @@ class PricingPass {
   // distance plus the node's least height, or through the plane under its heights. Where
   // the first already reaches `limit` (the node will be skipped), the plane is not tried.
   double node_bound(const double* xq, int32_t node) const { return node_bound(*tree_, xq, node); }
-  double node_bound(const KdTree& tree, const double* xq, int32_t node,
+  DI_HOT double node_bound(const KdTree& tree, const double* xq, int32_t node,
                     double limit = std::numeric_limits<double>::infinity()) const {
     const double plain = c_.box_bound(xq, tree.lo(node), tree.hi(node)) + tree.least(node);
     if (!tree.has_planes() || plain >= limit) return plain;

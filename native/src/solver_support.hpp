@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "hot.hpp"
 #include "threads.hpp"
 
 namespace di {
@@ -128,7 +129,7 @@ struct TopK {
   explicit TopK(int k_) : k(k_), key(k_), cost(k_), idx(k_), order_(k_) {}
   void clear() { size = 0; }
   double threshold() const { return size < k ? std::numeric_limits<double>::infinity() : key[0]; }
-  void offer(double kv, double c, int32_t j) {
+  DI_HOT void offer(double kv, double c, int32_t j) {
     if (size < k) {
       key[size] = kv, cost[size] = c, idx[size] = j;
       if (++size == k)
