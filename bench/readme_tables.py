@@ -335,6 +335,26 @@ def applications_table():
     return "\n".join(lines) + f"\n\nFrom {provenance(first, 'applications-<env>.json')}."
 
 
+def native_ab_rows():
+    data = load("native_ab", "py313") or load("native_ab", "py311")
+    return data, (data or {}).get("rows", [])
+
+
+def native_ab_table():
+    data, rows = native_ab_rows()
+    if not rows:
+        return "No results file yet (`python bench/native_ab.py --base REV` writes it)."
+    lines = ["| problem | threads | base s | this build s | ratio | pivots base / this | cert |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        size = f"{r['size']}²" if r["size"] < 10000 else num(r["size"])
+        lines.append(f"| {r['class']} {size} | {r['threads']} | {r['base']['min']:.2f} | {r['ours']['min']:.2f} | "
+                     f"{r['ratio']:.2f}× | {num(r['base']['pivots'])} / {num(r['ours']['pivots'])} | "
+                     f"{r['certificate_worst']:.0e} |")
+    return "\n".join(lines) + f"\n\nFrom {provenance(data, 'native_ab-py313.json')}: this build " \
+        f"(`{data['ours'][:12]}`) against `{data['base'][:12]}`, both compiled here by zig as the wheel is, each " \
+        f"the min of {data['repeats']} runs taken round-robin over the two in one process."
+
+
 def summary_table():
     """README's few headline figures, each from a results file (the rest: docs/benchmarks.md)."""
     lines = ["| what | measured | where |", "|---|---|---|"]
@@ -373,6 +393,15 @@ def summary_table():
             if sp:
                 lines.append(f"| against POT's `emd` on {size}² pairs | {min(sp):.0f}–{max(sp):.0f}× faster (one thread) "
                              f"| DOTmark |")
+    ab, ab_rows = native_ab_rows()
+    for size in sorted({r["size"] for r in ab_rows if r["size"] < 10000}):
+        parts = []
+        for threads in (1, 2):
+            rs = [r["ratio"] for r in ab_rows if r["size"] == size and r["threads"] == threads]
+            if rs:
+                parts.append(f"{min(rs):.2f}–{max(rs):.2f}× on {'one thread' if threads == 1 else 'two'}")
+        lines.append(f"| this build's solver against `{ab['base'][:7]}`, DOTmark-style {size}² pairs | "
+                     f"{'; '.join(parts)} (same process, min of {ab['repeats']} each) | solver A/B |")
     stip = load("stipples_envmaps", "py313") or load("stipples_envmaps", "py311")
     if stip:
         rows = [r for r in stip["rows"] if "step_ratio" in r]
@@ -417,7 +446,7 @@ TABLES = {BENCHMARKS: {"quality": quality_table, "transport": transport_table, "
                        "interpolate": interpolate_table, "render": render_table, "stipples": stipple_table,
                        "production": production_table, "robustness": robustness_table,
                        "moving_sky": moving_sky_table, "colour": colour_table,
-                       "applications": applications_table},
+                       "applications": applications_table, "native_ab": native_ab_table},
           README: {"summary": summary_table}}
 
 

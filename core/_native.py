@@ -80,40 +80,55 @@ def library():
             path = pkg.library_path()
         except OSError as exc:
             raise NativeUnavailable(str(exc)) from exc
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError as exc:
-            raise NativeUnavailable(f"cannot load the native solver {path}: {exc}") from exc
-        lib.di_abi_version.restype = ctypes.c_int32
-        if lib.di_abi_version() != ABI_VERSION:
-            raise NativeUnavailable(
-                f"native solver {path} has ABI {lib.di_abi_version()}, expected {ABI_VERSION} (rebuild it with 'make native')")
-        lib.di_control_new.restype = ctypes.c_void_p
-        for name in ("di_control_free", "di_control_cancel"):
-            getattr(lib, name).argtypes = [ctypes.c_void_p]
-            getattr(lib, name).restype = None
-        for name in ("di_control_iterations", "di_control_rounds", "di_control_violations"):
-            getattr(lib, name).argtypes = [ctypes.c_void_p]
-            getattr(lib, name).restype = ctypes.c_int64
-        lib.di_control_phase.argtypes = [ctypes.c_void_p]
-        lib.di_control_phase.restype = ctypes.c_int32
-        lib.di_solve.argtypes = [ctypes.POINTER(_Request), ctypes.POINTER(_Result), ctypes.c_void_p]
-        lib.di_solve.restype = ctypes.c_int32
-        lib.di_gaussian_sum.argtypes = [ctypes.POINTER(_GaussRequest), _c_double_p, ctypes.c_char_p, ctypes.c_int32]
-        lib.di_gaussian_sum.restype = ctypes.c_int32
-        lib.di_kd_cells.argtypes = [_c_double_p, ctypes.c_int64, ctypes.c_int32, ctypes.c_int32, _c_int64_p,
-                                    ctypes.c_char_p, ctypes.c_int32]
-        lib.di_kd_cells.restype = ctypes.c_int32
-        lib.di_north_west.argtypes = [ctypes.c_int64, _c_int64_p, _c_double_p, _c_double_p, ctypes.c_int64, _c_int64_p,
-                                      _c_double_p, _c_double_p, ctypes.c_int64, ctypes.c_int64, _c_int64_p, _c_int64_p,
-                                      _c_double_p, _c_int64_p, ctypes.c_char_p, ctypes.c_int32]
-        lib.di_north_west.restype = ctypes.c_int32
-        lib.di_lloyd_sums.argtypes = [_c_double_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_int32, _c_double_p,
-                                      ctypes.c_int64, ctypes.c_int32, _c_double_p, _c_double_p, _c_double_p,
-                                      _c_double_p, ctypes.c_char_p, ctypes.c_int32]
-        lib.di_lloyd_sums.restype = ctypes.c_int32
+        _lib = load_library(path)
+        return _lib
+
+
+def use_library(path):
+    """Make the native library at ``path`` the one every later call uses (bench/native_ab.py
+    times two builds in one process); the path must hold a build of this ABI."""
+    global _lib
+    lib = load_library(path)
+    with _lib_lock:
         _lib = lib
-        return lib
+
+
+def load_library(path):
+    """The shared library at ``path`` with its functions' signatures set; NativeUnavailable
+    when it cannot be loaded or has another ABI."""
+    try:
+        lib = ctypes.CDLL(path)
+    except OSError as exc:
+        raise NativeUnavailable(f"cannot load the native solver {path}: {exc}") from exc
+    lib.di_abi_version.restype = ctypes.c_int32
+    if lib.di_abi_version() != ABI_VERSION:
+        raise NativeUnavailable(
+            f"native solver {path} has ABI {lib.di_abi_version()}, expected {ABI_VERSION} (rebuild it with 'make native')")
+    lib.di_control_new.restype = ctypes.c_void_p
+    for name in ("di_control_free", "di_control_cancel"):
+        getattr(lib, name).argtypes = [ctypes.c_void_p]
+        getattr(lib, name).restype = None
+    for name in ("di_control_iterations", "di_control_rounds", "di_control_violations"):
+        getattr(lib, name).argtypes = [ctypes.c_void_p]
+        getattr(lib, name).restype = ctypes.c_int64
+    lib.di_control_phase.argtypes = [ctypes.c_void_p]
+    lib.di_control_phase.restype = ctypes.c_int32
+    lib.di_solve.argtypes = [ctypes.POINTER(_Request), ctypes.POINTER(_Result), ctypes.c_void_p]
+    lib.di_solve.restype = ctypes.c_int32
+    lib.di_gaussian_sum.argtypes = [ctypes.POINTER(_GaussRequest), _c_double_p, ctypes.c_char_p, ctypes.c_int32]
+    lib.di_gaussian_sum.restype = ctypes.c_int32
+    lib.di_kd_cells.argtypes = [_c_double_p, ctypes.c_int64, ctypes.c_int32, ctypes.c_int32, _c_int64_p,
+                                ctypes.c_char_p, ctypes.c_int32]
+    lib.di_kd_cells.restype = ctypes.c_int32
+    lib.di_north_west.argtypes = [ctypes.c_int64, _c_int64_p, _c_double_p, _c_double_p, ctypes.c_int64, _c_int64_p,
+                                  _c_double_p, _c_double_p, ctypes.c_int64, ctypes.c_int64, _c_int64_p, _c_int64_p,
+                                  _c_double_p, _c_int64_p, ctypes.c_char_p, ctypes.c_int32]
+    lib.di_north_west.restype = ctypes.c_int32
+    lib.di_lloyd_sums.argtypes = [_c_double_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_int32, _c_double_p,
+                                  ctypes.c_int64, ctypes.c_int32, _c_double_p, _c_double_p, _c_double_p,
+                                  _c_double_p, ctypes.c_char_p, ctypes.c_int32]
+    lib.di_lloyd_sums.restype = ctypes.c_int32
+    return lib
 
 
 def _ptr(arr, ctype):

@@ -59,10 +59,12 @@ def zig_command():
     return [sys.executable, "-m", "ziglang", "c++"]
 
 
-def compile_library(target, out_dir, cxx="c++", extra=""):
+def compile_library(target, out_dir, cxx="c++", extra="", sources=None):
     """Build the shared library for a Blender platform (zig) or for this machine ("host",
-    the given compiler, "zig" meaning zig for the host). Returns its path."""
+    the given compiler, "zig" meaning zig for the host). ``sources``: the capi.cpp to build
+    (another revision's, for bench/native_ab.py); this checkout's by default. Returns its path."""
     os.makedirs(out_dir, exist_ok=True)
+    SOURCES = [sources] if sources else globals()["SOURCES"]
     if target == "host":
         name = host_library_name()
         out = os.path.join(out_dir, name)

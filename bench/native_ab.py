@@ -1,0 +1,121 @@
+"""This checkout's native solver against an earlier revision's, in one process.
+
+    python bench/native_ab.py --base REV [--sizes 256] [--classes ...] [--threads 1 2]
+                              [--repeats 3] [--random 100000]
+
+Each DOTmark-style pair (and, with --random, one problem of random masses on uniform
+points) is solved by both libraries round-robin, --repeats times, and the min of each is
+kept: a slow spell of the machine costs both builds alike. The ratio is what the change
+bought. bench/dotmark.py's absolute seconds move with the machine (an identical solve here
+took 2.4 s and 5.1 s within the same hour, with no steal to see), its ratios do not.
+
+Both libraries are compiled here by the same compiler as the shipped Linux wheel (zig,
+native/build_wheel.py); REV must have this checkout's ABI. The two must agree on every
+optimal cost, and this checkout's plan is certified over all pairs (transport.verify).
+Results: bench/results/native_ab-<env>.json."""
+import argparse
+import io
+import os
+import subprocess
+import sys
+import tarfile
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "native"))
+sys.path.insert(0, HERE)
+
+import build_wheel  # noqa: E402
+import dotmark  # noqa: E402
+from common import environment, interleaved, write_json  # noqa: E402
+
+from displacement_interpolation.core import _native, transport  # noqa: E402
+
+
+def build(label, source_dir, build_dir):
+    """The library of the sources in source_dir, compiled as the shipped wheel's is."""
+    target = "linux-x64" if sys.platform.startswith("linux") else "host"
+    out = os.path.join(build_dir, label)
+    return build_wheel.compile_library(target, out, cxx="zig", sources=os.path.join(source_dir, "capi.cpp"))
+
+
+def revision_sources(rev, dest):
+    """native/src of git revision `rev`, unpacked under dest; returns (that folder, the full hash)."""
+    full = subprocess.check_output(["git", "-C", ROOT, "rev-parse", "--verify", f"{rev}^{{commit}}"], text=True).strip()
+    data = subprocess.check_output(["git", "-C", ROOT, "archive", "--format=tar", full, "native/src"])
+    folder = os.path.join(dest, full[:12])
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(folder, filter="data") if sys.version_info >= (3, 12) else tar.extractall(folder)
+    return os.path.join(folder, "native", "src"), full
+
+
+def problems(sizes, classes, random_n):
+    for size in sizes:
+        for kind in classes:
+            pts, a, b = dotmark.problem(kind, size)
+            yield {"class": kind, "size": size}, (a, b, pts, pts)
+    if random_n:
+        rng = np.random.default_rng(1)
+        x, y = rng.random((random_n, 2)), rng.random((random_n, 2))
+        a, b = rng.random(random_n) + 0.1, rng.random(random_n) + 0.1
+        yield {"class": "random masses, uniform points", "size": random_n}, (a / a.sum(), b / b.sum(), x, y)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--base", required=True, help="the git revision to race (its native/src)")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[256])
+    ap.add_argument("--classes", nargs="+", default=list(dotmark.CLASSES))
+    ap.add_argument("--threads", type=int, nargs="+", default=[1])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--random", type=int, default=0, help="also random masses on this many uniform points a side")
+    args = ap.parse_args()
+
+    build_dir = os.path.join(ROOT, "build", "native_ab")
+    base_src, base_rev = revision_sources(args.base, os.path.join(build_dir, "src"))
+    head = subprocess.check_output(["git", "-C", ROOT, "rev-parse", "HEAD"], text=True).strip()
+    dirty = subprocess.run(["git", "-C", ROOT, "diff", "--quiet", "HEAD", "--", "native/src"]).returncode != 0
+    libs = {"base": build("base", base_src, build_dir), "ours": build("ours", os.path.join(ROOT, "native", "src"), build_dir)}
+    for path in libs.values():
+        _native.load_library(path)  # refuses another ABI before anything is timed
+
+    rows = []
+    print(f"{'problem':34s} thr | base s   ours s   ratio | pivots base / ours", flush=True)
+    for spec, (a, b, x, y) in problems(args.sizes, args.classes, args.random):
+        for threads in args.threads:
+            results = {}
+
+            def run(name):
+                def solve():
+                    _native.use_library(libs[name])
+                    results[name] = transport.solve(a, b, x, y, threads=threads)
+                return solve
+
+            times = dict(zip(libs, interleaved([run(name) for name in libs], args.repeats)))
+            base, ours = results["base"], results["ours"]
+            if not np.isclose(base.cost, ours.cost, rtol=1e-12, atol=0.0):
+                raise SystemExit(f"{spec}: the two builds disagree on the optimal cost ({base.cost!r} vs {ours.cost!r})")
+            check = transport.verify(ours, a, b, x, y)
+            if not check.ok:
+                raise SystemExit(f"{spec}: this build's plan failed its certificate: {check.failures}")
+            row = {**spec, "threads": threads, "cost": ours.cost,
+                   "base": {**times["base"], "pivots": base.iterations, "rounds": base.rounds},
+                   "ours": {**times["ours"], "pivots": ours.iterations, "rounds": ours.rounds},
+                   "ratio": times["base"]["min"] / times["ours"]["min"],
+                   "certificate_worst": check.dual_violation}
+            rows.append(row)
+            name = f"{spec['class']} {spec['size']}" + ("²" if spec["size"] < 10000 else "")
+            print(f"{name:34s} {threads:3d} | {times['base']['min']:6.2f}   {times['ours']['min']:6.2f}   "
+                  f"{row['ratio']:5.2f} | {base.iterations} / {ours.iterations}", flush=True)
+    _native.use_library(libs["ours"])
+    ratios = [r["ratio"] for r in rows]
+    print(f"ratios {min(ratios):.2f}-{max(ratios):.2f} (base / ours, min of {args.repeats} each)")
+    write_json("native_ab", {"base": base_rev, "ours": head + ("+uncommitted native/src" if dirty else ""),
+                             "repeats": args.repeats, "rows": rows, "measured_with": environment()})
+
+
+if __name__ == "__main__":
+    main()
