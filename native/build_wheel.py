@@ -64,21 +64,21 @@ def compile_library(target, out_dir, cxx="c++", extra="", sources=None):
     the given compiler, "zig" meaning zig for the host). ``sources``: the capi.cpp to build
     (another revision's, for bench/native_ab.py); this checkout's by default. Returns its path."""
     os.makedirs(out_dir, exist_ok=True)
-    SOURCES = [sources] if sources else globals()["SOURCES"]
+    files = [sources] if sources else SOURCES
     if target == "host":
         name = host_library_name()
         out = os.path.join(out_dir, name)
         if cxx == "zig":
-            cmd = zig_command() + ["-target", "native", *COMMON, "-fPIC", "-pthread", *SOURCES, "-o", out]
+            cmd = zig_command() + ["-target", "native", *COMMON, "-fPIC", "-pthread", *files, "-o", out]
         else:
-            cmd = [cxx, *COMMON, "-fPIC", "-pthread", *SOURCES, "-o", out]
+            cmd = [cxx, *COMMON, "-fPIC", "-pthread", *files, "-o", out]
             if sys.platform.startswith("linux"):
                 # Blender and other hosts bring their own libstdc++; don't depend on one.
                 cmd[1:1] = ["-static-libstdc++", "-static-libgcc"]
     else:
         triple, _, name = TARGETS[target]
         out = os.path.join(out_dir, name)
-        cmd = zig_command() + ["-target", triple, *COMMON, "-s", *SOURCES, "-o", out]
+        cmd = zig_command() + ["-target", triple, *COMMON, "-s", *files, "-o", out]
         if target.startswith("linux"):
             cmd[-3:-3] = ["-fPIC", "-pthread"]
     cmd += shlex.split(extra)
