@@ -45,11 +45,13 @@ struct DenseCost {
 
 // Squared distance from x to the box [lo, hi] per coordinate gap. Correctly rounded
 // subtraction and products are monotone, so for points inside the box this is <= the
-// squared distance computed the same way: the bound is exact in floating point.
+// squared distance computed the same way: the bound is exact in floating point. The gap
+// is lo - x, x - hi or 0, whichever is largest (lo <= hi): max instructions, no branch
+// on which side of the box x lies (a search asks this of millions of boxes).
 inline double box_gap2(const double* x, const double* lo, const double* hi, int dim) {
   double s = 0.0;
   for (int d = 0; d < dim; ++d) {
-    const double g = x[d] < lo[d] ? lo[d] - x[d] : (x[d] > hi[d] ? x[d] - hi[d] : 0.0);
+    const double g = std::max(std::max(lo[d] - x[d], x[d] - hi[d]), 0.0);
     s += g * g;
   }
   return s;

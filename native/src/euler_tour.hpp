@@ -11,6 +11,10 @@
 //
 // The potential of node v is base[v] + offset(block of v's token); `base` is the caller's
 // array, which the tour adjusts when it merges blocks. After build() every offset is zero.
+//
+// A block's tokens sit anywhere in its `capacity` slots (from begin_[b] on), so a split
+// moves the smaller side out and a merge moves the smaller block into the larger: every
+// token moved is a write of its place, at a random address.
 #pragma once
 
 #include <algorithm>
@@ -33,7 +37,7 @@ class BlockedEulerTour {
   // cost ~capacity, its shift ~subtree / capacity).
   template <class Visit>
   void build(const std::vector<int32_t>& parent, int32_t root, Visit visit, int32_t capacity = 0) {
-    nodes_ = static_cast<int32_t>(parent.size());
+    nodes_ = static_cast<int32_t>(parent.size()), root_ = root;
     capacity_ = capacity > 0 ? capacity : std::max<int32_t>(32, static_cast<int32_t>(std::sqrt(3.0 * nodes_) / 4.0));
     std::vector<int32_t> start(nodes_ + 1, 0), child(nodes_ > 0 ? nodes_ - 1 : 0);
     for (int32_t v = 0; v < nodes_; ++v)
@@ -42,7 +46,7 @@ class BlockedEulerTour {
     std::vector<int32_t> next_child(start.begin(), start.end() - 1);
     for (int32_t v = 0; v < nodes_; ++v)
       if (v != root) child[next_child[parent[v]]++] = v;
-    size_.clear(), next_.clear(), prev_.clear(), offset_.clear(), free_blocks_.clear(), tokens_.clear();
+    size_.clear(), begin_.clear(), next_.clear(), prev_.clear(), offset_.clear(), free_blocks_.clear(), tokens_.clear();
     place_.assign(3 * static_cast<size_t>(nodes_), {-1, -1});
     int32_t last = new_block();
     auto append = [&](int32_t token) {
@@ -72,6 +76,24 @@ class BlockedEulerTour {
     }
   }
 
+  // Folds every block's offset away without moving a token: the root keeps its potential,
+  // and `visit(v)` is called for every other node, parents before children (at v's down
+  // token: a node's token itself can sit after its children's once re-hangs have rotated
+  // the tour), and must set base[v] to v's potential; the offsets are then zero. (A
+  // rebuild would write every token and its place again.)
+  template <class Visit>
+  void clear_offsets(Visit visit) {
+    base_[root_] = potential(root_);
+    int32_t b = place_[root_].block;
+    while (prev_[b] >= 0) b = prev_[b];
+    for (; b >= 0; b = next_[b]) {
+      offset_[b] = 0.0;
+      const int32_t* t = block_tokens(b);
+      for (int32_t k = begin_[b], e = begin_[b] + size_[b]; k < e; ++k)
+        if (t[k] >= nodes_ && t[k] < 2 * nodes_) visit(t[k] - nodes_);
+    }
+  }
+
   // Re-hangs a subtree and shifts its potentials. `path` runs from the subtree's new root
   // q up to w, the node whose arc to its parent leaves the tree; the subtree of w is cut
   // out, re-rooted at q and hung from p (by the arc entering the tree, p -- q), and its
@@ -87,7 +109,7 @@ class BlockedEulerTour {
     link(before, after);
     // Re-root it at q: the tour rotated to start at q's token.
     const int32_t q_block = split_before(q);
-    const int32_t first = next_[down_block], last = prev_[up_block];
+    const int32_t first = next_[down_block], last = prev_[up_block];  // read after q's split
     if (q_block != first) {
       const int32_t end_of_rest = prev_[q_block];
       link(down_block, q_block);
@@ -100,8 +122,8 @@ class BlockedEulerTour {
     const size_t arcs = path.size() - 1;
     path_down_.resize(arcs), path_up_.resize(arcs);
     for (size_t h = 0; h < arcs; ++h) path_down_[h] = place_[down(path[h])], path_up_[h] = place_[up(path[h])];
-    put(down_block, 0, down(q));
-    put(up_block, 0, up(q));
+    put(down_block, begin_[down_block], down(q));
+    put(up_block, begin_[up_block], up(q));
     for (size_t h = 0; h < arcs; ++h) {
       put(path_up_[h].block, path_up_[h].index, down(path[h + 1]));
       put(path_down_[h].block, path_down_[h].index, up(path[h + 1]));
@@ -123,7 +145,7 @@ class BlockedEulerTour {
     Place at = place_[down(v)];
     const int32_t end = up(v);
     for (;;) {
-      if (++at.index == size_[at.block]) at = {next_[at.block], 0};
+      if (++at.index == begin_[at.block] + size_[at.block]) at = {next_[at.block], begin_[next_[at.block]]};
       const int32_t token = tokens_[static_cast<size_t>(at.block) * capacity_ + at.index];
       if (token == end) return;
       if (token < nodes_) f(token);
@@ -142,10 +164,10 @@ class BlockedEulerTour {
     while (prev_[b] >= 0) b = prev_[b];
     for (; b >= 0; b = next_[b]) {
       ++out.blocks;
-      if (size_[b] <= 0 || size_[b] > capacity_) out.consistent = false;
+      if (size_[b] <= 0 || begin_[b] < 0 || begin_[b] + size_[b] > capacity_) out.consistent = false;
       if (next_[b] >= 0 && prev_[next_[b]] != b) out.consistent = false;
       if (next_[b] >= 0 && size_[b] + size_[next_[b]] <= capacity_) ++out.mergeable;
-      for (int32_t k = 0; k < size_[b]; ++k) {
+      for (int32_t k = begin_[b]; k < begin_[b] + size_[b]; ++k) {
         const Place at = place_[block_tokens(b)[k]];
         if (at.block != b || at.index != k) out.consistent = false;
       }
@@ -160,10 +182,10 @@ class BlockedEulerTour {
     int32_t block, index;
   };
   std::vector<double>& base_;
-  int32_t nodes_ = 0, capacity_ = 64;
+  int32_t nodes_ = 0, root_ = -1, capacity_ = 64;
   std::vector<Place> place_;     // per token: node v, down(v) = N + v, up(v) = 2N + v
   std::vector<int32_t> tokens_;  // block b's tokens at [b * capacity_, b * capacity_ + size_[b])
-  std::vector<int32_t> size_, next_, prev_, free_blocks_;
+  std::vector<int32_t> size_, begin_, next_, prev_, free_blocks_;  // block b: slots [begin_, begin_ + size_)
   std::vector<double> offset_;
   std::vector<Place> path_down_, path_up_;  // scratch for rehang
 
@@ -179,10 +201,10 @@ class BlockedEulerTour {
       free_blocks_.pop_back();
     } else {
       b = static_cast<int32_t>(size_.size());
-      size_.push_back(0), next_.push_back(-1), prev_.push_back(-1), offset_.push_back(0.0);
+      size_.push_back(0), begin_.push_back(0), next_.push_back(-1), prev_.push_back(-1), offset_.push_back(0.0);
       tokens_.resize(tokens_.size() + capacity_);
     }
-    size_[b] = 0, next_[b] = prev_[b] = -1, offset_[b] = 0.0;
+    size_[b] = 0, begin_[b] = 0, next_[b] = prev_[b] = -1, offset_[b] = 0.0;
     return b;
   }
   void put(int32_t b, int32_t k, int32_t token) {
@@ -193,51 +215,87 @@ class BlockedEulerTour {
     if (a >= 0) next_[a] = b;
     if (b >= 0) prev_[b] = a;
   }
-  // Makes `token` the first of its block (the tokens from it on move to a new block with
-  // the same offset, so no potential changes); returns that block.
+  // Moves `count` tokens from slot `from` of block `src` to slot `to` of block `dst`; a
+  // node's base potential takes the difference of the two offsets, so no potential changes.
+  void move_tokens(int32_t src, int32_t from, int32_t dst, int32_t to, int32_t count) {
+    const double d = offset_[src] - offset_[dst];
+    const int32_t* in = block_tokens(src) + from;
+    if (src == dst && to > from) {  // sliding right within a block: back to front
+      for (int32_t k = count; k-- > 0;) put(dst, to + k, in[k]);
+      return;
+    }
+    for (int32_t k = 0; k < count; ++k) {
+      const int32_t token = in[k];
+      if (d != 0.0 && token < nodes_) base_[token] += d;
+      put(dst, to + k, token);
+    }
+  }
+  // Makes `token` the first of its block; returns that block. The side with fewer tokens
+  // moves to a new block (the same offset, so no potential changes): the tokens before it
+  // to the end of the new block's slots, or the tokens from it on to their start, so
+  // either side keeps room next to its neighbour for a later merge.
   int32_t split_before(int32_t token) {
     const Place at = place_[token];
-    if (at.index == 0) return at.block;
-    const int32_t b = new_block();
-    offset_[b] = offset_[at.block];
-    const int32_t count = size_[at.block] - at.index;
-    for (int32_t k = 0; k < count; ++k) put(b, k, block_tokens(at.block)[at.index + k]);
-    size_[b] = count;
-    size_[at.block] = at.index;
-    link(b, next_[at.block]);
-    link(at.block, b);
-    return b;
+    const int32_t b = at.block, before = at.index - begin_[b], after = size_[b] - before;
+    if (before == 0) return b;
+    const int32_t fresh = new_block();
+    offset_[fresh] = offset_[b];
+    if (before <= after) {
+      move_tokens(b, begin_[b], fresh, capacity_ - before, before);
+      begin_[fresh] = capacity_ - before, size_[fresh] = before;
+      begin_[b] += before, size_[b] = after;
+      link(prev_[b], fresh);
+      link(fresh, b);
+      return b;
+    }
+    move_tokens(b, at.index, fresh, 0, after);
+    size_[fresh] = after;
+    size_[b] = before;
+    link(fresh, next_[b]);
+    link(b, fresh);
+    return fresh;
   }
   // Makes `token` the last of its block; returns that block.
   int32_t split_after(int32_t token) {
     const Place at = place_[token];
-    if (at.index + 1 < size_[at.block]) split_before(block_tokens(at.block)[at.index + 1]);
-    return at.block;
+    if (at.index + 1 < begin_[at.block] + size_[at.block]) split_before(block_tokens(at.block)[at.index + 1]);
+    return place_[token].block;
   }
-  // Moves the block after b into b when both fit in one; the moved nodes' base potentials
-  // take the difference of the two offsets, so no potential changes.
-  void merge_next(int32_t b) {
+  // Joins block b and the block after it when both fit in one, moving the smaller into
+  // the larger (sliding the larger's tokens within its slots when the room is on the
+  // wrong side). Returns the block that holds both, or -1 when they stay apart.
+  int32_t merge_next(int32_t b) {
     const int32_t y = next_[b];
-    if (y < 0 || size_[b] + size_[y] > capacity_) return;
-    const double d = offset_[y] - offset_[b];
-    const int32_t at = size_[b], count = size_[y];
-    for (int32_t k = 0; k < count; ++k) {
-      const int32_t token = block_tokens(y)[k];
-      if (token < nodes_) base_[token] += d;
-      put(b, at + k, token);
+    if (y < 0 || size_[b] + size_[y] > capacity_) return -1;
+    if (size_[y] <= size_[b]) {  // y after b's tokens
+      if (begin_[b] + size_[b] + size_[y] > capacity_) {
+        move_tokens(b, begin_[b], b, 0, size_[b]);
+        begin_[b] = 0;
+      }
+      move_tokens(y, begin_[y], b, begin_[b] + size_[b], size_[y]);
+      size_[b] += size_[y];
+      link(b, next_[y]);
+      return release(y), b;
     }
-    size_[b] += count;
-    link(b, next_[y]);
-    size_[y] = -1;
-    free_blocks_.push_back(y);
+    if (begin_[y] < size_[b]) {  // b before y's tokens
+      move_tokens(y, begin_[y], y, capacity_ - size_[y], size_[y]);
+      begin_[y] = capacity_ - size_[y];
+    }
+    move_tokens(b, begin_[b], y, begin_[y] - size_[b], size_[b]);
+    begin_[y] -= size_[b], size_[y] += size_[b];
+    link(prev_[b], y);
+    return release(b), y;
+  }
+  void release(int32_t b) {
+    size_[b] = -1;
+    free_blocks_.push_back(b);
   }
   // Merges block b with its neighbours where they fit (b may be -1 or already merged).
   void merge_around(int32_t b) {
     if (b < 0 || size_[b] < 0) return;
     if (prev_[b] >= 0) {
-      const int32_t a = prev_[b];
-      merge_next(a);
-      if (size_[b] < 0) b = a;
+      const int32_t joined = merge_next(prev_[b]);
+      if (joined >= 0) b = joined;
     }
     merge_next(b);
   }

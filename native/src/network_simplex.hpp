@@ -213,13 +213,14 @@ class TransportSimplex {
   // a path of thousands of large costs of alternating sign would otherwise lose digits in
   // proportion to its length, and the reduced costs near zero that decide optimality are
   // differences of such sums. Each result is then within an ulp of the exact sum, so its
-  // noise bound is just its own magnitude. The tour is rebuilt with it (zero offsets).
+  // noise bound is just its own magnitude. The tour is built with it the first time, and
+  // after that keeps its blocks, their offsets cleared.
   void recompute_potentials() {
     drift_ = 0.0;
     pi_[root_] = 0.0;
     magnitude_[root_] = 0.0;
     pi_low_.assign(root_ + 1, 0.0);
-    tour_.build(parent_, root_, [&](int32_t v) {
+    auto exact = [&](int32_t v) {
       const int32_t par = parent_[v];
       const double c = v < ns_ ? tree_arc_cost(v) : -tree_arc_cost(v);
       const double hi = pi_[par], s = hi + c;
@@ -229,7 +230,9 @@ class TransportSimplex {
       pi_[v] = sum;
       pi_low_[v] = low - (sum - s);
       magnitude_[v] = std::fabs(sum);
-    });
+    };
+    if (tour_.nodes() == root_ + 1) tour_.clear_offsets(exact);
+    else tour_.build(parent_, root_, exact);
   }
 
   // ---- A pivot: find the entering arc, the join, the leaving arc; change the flow; update

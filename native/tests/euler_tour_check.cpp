@@ -3,7 +3,8 @@
 // its nodes, hang it from a node outside, shift its potentials). After every re-hang each
 // node's subtree in the tour must hold exactly the nodes of its naive subtree, every
 // potential must equal the naive one (shifts are integers, so the sums are exact), and the
-// blocks must stay consistent.
+// blocks must stay consistent; every few re-hangs the offsets are folded away
+// (clear_offsets), visiting every node after its parent.
 // Prints one line per case: "tour nodes N capacity C rehangs R mismatches K blocks B ...".
 #include <cstdio>
 #include <random>
@@ -75,6 +76,21 @@ int64_t run_case(int32_t nodes, int32_t capacity, int rehangs, uint32_t seed, in
     if (!blocks.consistent || blocks.tokens != 3 * static_cast<int64_t>(nodes) - 2) ++mismatches;
     worst_mergeable = std::max(worst_mergeable, blocks.mergeable);
     most_blocks = std::max(most_blocks, blocks.blocks);
+    // Every few re-hangs, the offsets are folded away as the solver's recompute does it:
+    // each node but the root once, after its parent, its potential set from the naive one.
+    if (step % 7 == 3) {
+      std::vector<char> seen(nodes, 0);
+      seen[root] = 1;
+      int32_t visited = 0;
+      tour.clear_offsets([&](int32_t v) {
+        if (v == root || seen[v] || !seen[naive.parent[v]]) ++mismatches;
+        seen[v] = 1, ++visited;
+        base[v] = naive.potential[v];
+      });
+      if (visited != nodes - 1) ++mismatches;
+      for (int32_t v = 0; v < nodes; ++v)
+        if (tour.potential(v) != naive.potential[v]) ++mismatches;
+    }
     if (step == rehangs || nodes < 2) break;
     // A pivot's re-hang: w leaves its parent, q in w's subtree becomes its root, hung from p outside.
     const int32_t w = std::uniform_int_distribution<int32_t>(0, root - 1)(rng);
