@@ -72,6 +72,26 @@ def environment():
     return info
 
 
+def memory_latency(sizes_kib=(256, 512, 2048, 8192, 32768)):
+    """ns per dependent load from random places in buffers of these sizes (bench/latency_probe.c,
+    built with zig): the machine's state when a timing was taken. Here, past the 1 MiB L2, it
+    read ~185 ns (DRAM: the shared L3 held nothing of ours) on an evening when the solves took
+    2-2.5x as long as on the bench rows. None where the probe cannot be built."""
+    import subprocess
+    import tempfile
+
+    src = os.path.join(os.path.dirname(os.path.abspath(__file__)), "latency_probe.c")
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = os.path.join(tmp, "latency_probe")
+        try:
+            subprocess.run([sys.executable, "-m", "ziglang", "cc", "-O2", src, "-o", exe], check=True,
+                           capture_output=True)
+            out = subprocess.run([exe, *map(str, sizes_kib)], check=True, capture_output=True, text=True).stdout
+        except (OSError, subprocess.CalledProcessError):
+            return None
+    return {f"{int(kib)} KiB": float(ns) for kib, ns, _ in (line.split() for line in out.splitlines())}
+
+
 def env_tag():
     """Results files are per environment: py311 (bpy 4.5) and py313 (bpy 5.3)."""
     return f"py{sys.version_info[0]}{sys.version_info[1]}"

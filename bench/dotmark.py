@@ -83,7 +83,7 @@ def main():
     import ot
 
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from common import earlier_rows, interleaved, measure, write_json
+    from common import earlier_rows, interleaved, measure, memory_latency, write_json
     from transport import certify
     from displacement_interpolation.core import transport as tr
 
@@ -152,6 +152,9 @@ def main():
                 row["cost_rel_diff"] = abs(row["ours_1t"]["cost"] - cost) / cost
             size_rows.append(row)
         time_round_robin(timed, args.repeats if size <= 128 else args.repeats_256 if size <= 256 else 1)
+        latency = memory_latency()  # the machine's state when these rows were timed
+        for row in size_rows:
+            row["memory_latency_ns"] = latency
         for row in size_rows:
             kind = row["class"]
             rows.append(row)

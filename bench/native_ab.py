@@ -7,7 +7,9 @@ Each DOTmark-style pair (and, with --random, one problem of random masses on uni
 points) is solved by both libraries round-robin, --repeats times, and the min of each is
 kept: a slow spell of the machine costs both builds alike. The ratio is what the change
 bought. bench/dotmark.py's absolute seconds move with the machine (an identical solve here
-took 2.4 s and 5.1 s within the same hour, with no steal to see), its ratios do not.
+took 2.4 s and 5.1 s within the same hour, with no steal to see), its ratios do not. The
+memory latency past the L2 (bench/latency_probe.c) is recorded before and after: it tells a
+quick hour from a slow one.
 
 Both libraries are compiled here by the same compiler as the shipped Linux wheel (zig,
 native/build_wheel.py); REV must have this checkout's ABI. The two must agree on every
@@ -30,7 +32,7 @@ sys.path.insert(0, HERE)
 
 import build_wheel  # noqa: E402
 import dotmark  # noqa: E402
-from common import environment, interleaved, write_json  # noqa: E402
+from common import environment, interleaved, memory_latency, write_json  # noqa: E402
 
 from displacement_interpolation.core import _native, transport  # noqa: E402
 
@@ -82,6 +84,8 @@ def main():
     for path in libs.values():
         _native.load_library(path)  # refuses another ABI before anything is timed
 
+    latency = {"before": memory_latency()}
+    print(f"memory latency, ns a dependent load: {latency['before']}", flush=True)
     rows = []
     print(f"{'problem':34s} thr | base s   ours s   ratio | pivots base / ours", flush=True)
     for spec, (a, b, x, y) in problems(args.sizes, args.classes, args.random):
@@ -111,10 +115,13 @@ def main():
             print(f"{name:34s} {threads:3d} | {times['base']['min']:6.2f}   {times['ours']['min']:6.2f}   "
                   f"{row['ratio']:5.2f} | {base.iterations} / {ours.iterations}", flush=True)
     _native.use_library(libs["ours"])
+    latency["after"] = memory_latency()
+    print(f"memory latency, ns a dependent load: {latency['after']}")
     ratios = [r["ratio"] for r in rows]
     print(f"ratios {min(ratios):.2f}-{max(ratios):.2f} (base / ours, min of {args.repeats} each)")
     write_json("native_ab", {"base": base_rev, "ours": head + ("+uncommitted native/src" if dirty else ""),
-                             "repeats": args.repeats, "rows": rows, "measured_with": environment()})
+                             "repeats": args.repeats, "rows": rows, "memory_latency_ns": latency,
+                             "measured_with": environment()})
 
 
 if __name__ == "__main__":

@@ -350,9 +350,13 @@ def native_ab_table():
         lines.append(f"| {r['class']} {size} | {r['threads']} | {r['base']['min']:.2f} | {r['ours']['min']:.2f} | "
                      f"{r['ratio']:.2f}× | {num(r['base']['pivots'])} / {num(r['ours']['pivots'])} | "
                      f"{r['certificate_worst']:.0e} |")
+    latency = (data.get("memory_latency_ns") or {}).get("before") or {}
+    state = (f" A dependent load from a random place took {latency['256 KiB']:.0f} ns in 256 KiB, "
+             f"{latency['2048 KiB']:.0f} ns in 2 MiB and {latency['32768 KiB']:.0f} ns in 32 MiB when the race "
+             f"began (bench/latency_probe.c)." if {"256 KiB", "2048 KiB", "32768 KiB"} <= latency.keys() else "")
     return "\n".join(lines) + f"\n\nFrom {provenance(data, 'native_ab-py313.json')}: this build " \
         f"(`{data['ours'][:12]}`) against `{data['base'][:12]}`, both compiled here by zig as the wheel is, each " \
-        f"the min of {data['repeats']} runs taken round-robin over the two in one process."
+        f"the min of {data['repeats']} runs taken round-robin over the two in one process." + state
 
 
 def summary_table():
