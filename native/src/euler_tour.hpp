@@ -76,14 +76,14 @@ class BlockedEulerTour {
     }
   }
 
-  // Folds every block's offset away without moving a token: the root keeps its potential,
-  // and `visit(v)` is called for every other node, parents before children (at v's down
-  // token: a node's token itself can sit after its children's once re-hangs have rotated
-  // the tour), and must set base[v] to v's potential; the offsets are then zero. (A
-  // rebuild would write every token and its place again.)
+  // Folds every block's offset away without moving a token: the root's potential becomes
+  // base[root] (the caller's to set), and `visit(v)` is called for every other node,
+  // parents before children (at v's down token: a node's token itself can sit after its
+  // children's once re-hangs have rotated the tour), and must set base[v] to v's
+  // potential; the offsets are then zero. (A rebuild would write every token and its
+  // place again.)
   template <class Visit>
   void clear_offsets(Visit visit) {
-    base_[root_] = potential(root_);
     int32_t b = place_[root_].block;
     while (prev_[b] >= 0) b = prev_[b];
     for (; b >= 0; b = next_[b]) {
@@ -184,7 +184,7 @@ class BlockedEulerTour {
   std::vector<double>& base_;
   int32_t nodes_ = 0, root_ = -1, capacity_ = 64;
   std::vector<Place> place_;     // per token: node v, down(v) = N + v, up(v) = 2N + v
-  std::vector<int32_t> tokens_;  // block b's tokens at [b * capacity_, b * capacity_ + size_[b])
+  std::vector<int32_t> tokens_;  // block b's slots at [b * capacity_, (b + 1) * capacity_)
   std::vector<int32_t> size_, begin_, next_, prev_, free_blocks_;  // block b: slots [begin_, begin_ + size_)
   std::vector<double> offset_;
   std::vector<Place> path_down_, path_up_;  // scratch for rehang

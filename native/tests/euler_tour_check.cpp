@@ -82,6 +82,7 @@ int64_t run_case(int32_t nodes, int32_t capacity, int rehangs, uint32_t seed, in
       std::vector<char> seen(nodes, 0);
       seen[root] = 1;
       int32_t visited = 0;
+      base[root] = naive.potential[root];  // merges may have moved it; the caller sets it
       tour.clear_offsets([&](int32_t v) {
         if (v == root || seen[v] || !seen[naive.parent[v]]) ++mismatches;
         seen[v] = 1, ++visited;
