@@ -78,17 +78,17 @@ def memory_latency(sizes_kib=(256, 512, 2048, 8192, 32768)):
     read ~185 ns (DRAM: the shared L3 held nothing of ours) on an evening when the solves took
     2-2.5x as long as on the bench rows. None where the probe cannot be built."""
     import subprocess
-    import tempfile
 
     src = os.path.join(os.path.dirname(os.path.abspath(__file__)), "latency_probe.c")
-    with tempfile.TemporaryDirectory() as tmp:
-        exe = os.path.join(tmp, "latency_probe")
-        try:
+    exe = os.path.join(ROOT_DIR, "build", "latency_probe")  # built once, rebuilt when the source is newer
+    try:
+        if not os.path.exists(exe) or os.path.getmtime(exe) < os.path.getmtime(src):
+            os.makedirs(os.path.dirname(exe), exist_ok=True)
             subprocess.run([sys.executable, "-m", "ziglang", "cc", "-O2", src, "-o", exe], check=True,
                            capture_output=True)
-            out = subprocess.run([exe, *map(str, sizes_kib)], check=True, capture_output=True, text=True).stdout
-        except (OSError, subprocess.CalledProcessError):
-            return None
+        out = subprocess.run([exe, *map(str, sizes_kib)], check=True, capture_output=True, text=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
     return {f"{int(kib)} KiB": float(ns) for kib, ns, _ in (line.split() for line in out.splitlines())}
 
 
