@@ -100,6 +100,7 @@ class BlockSearchPricing {
     order_.resize(list.sources);
     order_.stride = 1;
     average_ = 0.0;
+    near_ = std::clamp(list.sources / kSourcesPerNear, kNearLeast, kNearMost);
   }
   // The last pivot: its entering arc's source, and the source end of its leaving arc (-1
   // for an arc to the root).
@@ -140,12 +141,18 @@ class BlockSearchPricing {
  private:
   static constexpr double kScatterAfter = 64.0;    // lists a search, on average
   static constexpr int32_t kScatterMinSources = 4096;
-  static constexpr int32_t kNear = 32;             // sources either side of a pivot's end
+  // Sources either side of a pivot's end: 32 up to 65,536 sources, then growing with n
+  // (a tail pivot's moved subtree, and its boundary, grow with the level). LogGRF 512²,
+  // one thread: 32 -> 128 took 27.4 -> 24.3 s and 31.2 -> 25.2 s (two runs), GRFsmooth
+  // 512² 21.5 -> 19.3 s, WhiteNoise 512² (3 rounds) 18.7 -> 19.1 s; at 256² 64 and 128
+  // were within noise of 32, and WhiteNoise 0.94x with 128.
+  static constexpr int32_t kSourcesPerNear = 2048, kNearLeast = 32, kNearMost = 256;
+  int32_t near_ = kNearLeast;
   ScanOrder order_;
   double average_ = 0.0;  // slots a search, exponentially averaged over ~64 searches
   int32_t entering_source_ = -1, leaving_source_ = -1;
 
-  // In a round's tail, the sources within kNear of the last pivot's entering source, then
+  // In a round's tail, the sources within near_ of the last pivot's entering source, then
   // of its leaving arc's source, in order; the first with an eligible arc, or -1. A pivot
   // moves a whole subtree's potentials, so it makes arcs eligible only across that
   // subtree's boundary, which passes through both ends of the pivot's cycle: the entering
@@ -158,7 +165,7 @@ class BlockSearchPricing {
     int32_t done_lo = 0, done_hi = 0;   // the window priced already
     for (const int32_t centre : {entering_source_, leaving_source_}) {
       if (centre < 0 || centre >= order_.sources) continue;
-      const int32_t lo = std::max(0, centre - kNear), hi = std::min(order_.sources, centre + kNear + 1);
+      const int32_t lo = std::max(0, centre - near_), hi = std::min(order_.sources, centre + near_ + 1);
       for (int32_t i = lo; i < hi; ++i) {
         if (i >= done_lo && i < done_hi) continue;
         const int64_t entry = best_in_list(i);
