@@ -142,10 +142,9 @@ class BlockSearchPricing {
   static constexpr double kScatterAfter = 64.0;    // lists a search, on average
   static constexpr int32_t kScatterMinSources = 4096;
   // Sources either side of a pivot's end: 32 up to 65,536 sources, then growing with n
-  // (a tail pivot's moved subtree, and its boundary, grow with the level). LogGRF 512²,
-  // one thread: 32 -> 128 took 27.4 -> 24.3 s and 31.2 -> 25.2 s (two runs), GRFsmooth
-  // 512² 21.5 -> 19.3 s, WhiteNoise 512² (3 rounds) 18.7 -> 19.1 s; at 256² 64 and 128
-  // were within noise of 32, and WhiteNoise 0.94x with 128.
+  // (a tail pivot's moved subtree, and its boundary, grow with the level): LogGRF 512²
+  // 28.2 -> 25.1 s, one thread; at 256² wider windows were within noise or slower
+  // (docs/solver.md, "The tail at 512²").
   static constexpr int32_t kSourcesPerNear = 2048, kNearLeast = 32, kNearMost = 256;
   int32_t near_ = kNearLeast;
   ScanOrder order_;
