@@ -57,6 +57,18 @@ inline double box_gap2(const double* x, const double* lo, const double* hi, int 
   return s;
 }
 
+// The same between two boxes: per coordinate the gap lo - ahi, alo - hi or 0. For x in
+// [alo, ahi] and y in [lo, hi], |x - y| >= that gap in exact arithmetic, and rounding is
+// monotone, so this is <= the squared distance of any such pair computed as the cost does.
+inline double box_box_gap2(const double* alo, const double* ahi, const double* lo, const double* hi, int dim) {
+  double s = 0.0;
+  for (int d = 0; d < dim; ++d) {
+    const double g = std::max(std::max(lo[d] - ahi[d], alo[d] - hi[d]), 0.0);
+    s += g * g;
+  }
+  return s;
+}
+
 // A bound through sqrt/pow/asin may round up by an ulp or two; shave it so it stays a bound.
 inline double shaved(double bound) { return bound * (1.0 - 1e-9); }
 
@@ -108,6 +120,11 @@ struct EuclideanCost {
   const double* target_points() const { return ys.data(); }
   DI_HOT double box_bound(const double* x, const double* lo, const double* hi) const {
     const double s = box_gap2(x, lo, hi, D > 0 ? D : dim);
+    return p == 2.0 ? s : shaved(power_p(std::sqrt(s), p));
+  }
+  // A lower bound of the cost from any point of the box [alo, ahi] to any of [lo, hi].
+  DI_HOT double box_box_bound(const double* alo, const double* ahi, const double* lo, const double* hi) const {
+    const double s = box_box_gap2(alo, ahi, lo, hi, D > 0 ? D : dim);
     return p == 2.0 ? s : shaved(power_p(std::sqrt(s), p));
   }
   // With heights h >= alpha + beta . (y - o) over the box, o its centre (KdTree::plane):
@@ -166,6 +183,11 @@ struct SphereCost {
     const double chord = std::sqrt(box_gap2(x, lo, hi, dim));
     return power_p(2.0 * std::asin(std::min(1.0, 0.5 * chord)), p) * (1.0 - 1e-5);
   }
+  // The same from any point of the box [alo, ahi]: the chord is at least the boxes' gap.
+  DI_HOT double box_box_bound(const double* alo, const double* ahi, const double* lo, const double* hi) const {
+    const double chord = std::sqrt(box_box_gap2(alo, ahi, lo, hi, dim));
+    return power_p(2.0 * std::asin(std::min(1.0, 0.5 * chord)), p) * (1.0 - 1e-5);
+  }
 };
 
 // Flat torus with the given periods: each coordinate difference wraps to the short way round.
@@ -220,6 +242,19 @@ struct TorusCost {
       const double a = std::fabs(x[d] - lo[d]), b = std::fabs(x[d] - hi[d]);
       // Wrapping moved coordinates by up to an ulp of L: keep the bound below the cost.
       const double g = std::max(0.0, std::min(std::min(a, L - a), std::min(b, L - b)) - 1e-12 * L);
+      s += g * g;
+    }
+    return shaved(power_p(std::sqrt(s), p));
+  }
+  // Per coordinate, the way round the circle between the arcs [alo, ahi] and [lo, hi].
+  DI_HOT double box_box_bound(const double* alo, const double* ahi, const double* lo, const double* hi) const {
+    double s = 0.0;
+    for (int d = 0; d < dim; ++d) {
+      if (ahi[d] >= lo[d] && alo[d] <= hi[d]) continue;  // the arcs overlap
+      const double L = periods[d];
+      const double a = lo[d] > ahi[d] ? lo[d] - ahi[d] : alo[d] - hi[d];        // the gap one way
+      const double b = lo[d] > ahi[d] ? L - hi[d] + alo[d] : L - ahi[d] + lo[d];  // the other
+      const double g = std::max(0.0, std::min(a, b) - 1e-12 * L);
       s += g * g;
     }
     return shaved(power_p(std::sqrt(s), p));

@@ -107,6 +107,9 @@ class PricingPass {
   std::vector<char> settled_;           // per source: unmoved since the last pass, bound small
   std::vector<int32_t> fallen_;         // the targets whose potentials fell since then
   std::vector<double> source_heights_;  // -pi_s, for the search from the fallen targets
+  std::vector<char> holds_settled_;     // per source-tree node: a settled source inside
+  static constexpr int32_t kGroup = 16;       // sources a pass tries to settle at once (<= 32)
+  static constexpr int kMaxGroupDim = 16;     // ... in embeddings of up to this dimension
 
   bool violates(double r, double c, double mu, double mv) const { return di::violates(r, c, mu, mv, tolerance_); }
 
@@ -189,7 +192,9 @@ class PricingPass {
             return;
           }
           by_guide.clear();
-          search_least(i, c_.source_points() + static_cast<size_t>(i) * tree_->dim(), by_guide, stack, h);
+          search_least(i, c_.source_points() + static_cast<size_t>(i) * tree_->dim(), by_guide, stack, h, nullptr,
+                       i % kRowBlock != 0 && k <= mt_ ? ceiling_from(i, &list_->target[static_cast<size_t>(i - 1) * k], k, h)
+                                          : kNoCeiling);
           by_guide.write(&list_->target[static_cast<size_t>(i) * k], &list_->cost[static_cast<size_t>(i) * k]);
         }
       });
@@ -208,8 +213,6 @@ class PricingPass {
   // One pass over the sources: each source's least reduced cost, skipping what moved
   // together; the dynamic lists of the sources that violate are rewritten.
   int64_t tree_pass(int dynamic) {
-    const double* piv = pi_ + ns_;
-    const double* magv = magnitude_ + ns_;
     const bool skip_moved = set_least_rise();
     settle_err_.resize(ns_, std::numeric_limits<double>::infinity());
     // Late in a solve most sources have not moved since the last pass, and only the few
@@ -222,46 +225,16 @@ class PricingPass {
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
       TopK by_reduced(dynamic), found(1);
       NodeStack stack;
-      for (int32_t i = lo; i < hi; ++i) {
-        if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
+      for (int32_t g = lo; g < hi; g += kGroup) {
+        if (((g - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
           cancelled = true;
           return;
         }
-        if (from_targets && settled_[i]) continue;
-        const double* xq = c_.source_points() + static_cast<size_t>(i) * tree_->dim();
-        const double pu = pi_[i], mu = magnitude_[i];
-        // Skipped arcs stay above -(carried bound) >= -(tol - 4u) mu: never a violation.
-        const double rise = skip_moved ? pu - pass_pi_[i] : 0.0;
-        const double skip_above = rise - rise_slack_;  // a node whose least rise is at least this is skipped
-        // ... and its arcs may have lost up to the slack, and the rounding of skip_above.
-        const double carried = carried_err(i, rise) + (skip_moved ? rise_slack_ + kUnitRoundoff * std::fabs(skip_above) : 0.0);
-        const double* skip_p = skip_moved && carried <= (tolerance_ - 4 * kUnitRoundoff) * mu ? &skip_above : nullptr;
-        found.clear();
-        // Its tree arc to its parent has the key pu (reduced cost 0): offered first, it
-        // lets the search prune from the start.
-        if (parent_[i] != root_) {
-          const int32_t j = parent_[i] - ns_;
-          const double c = c_(i, j);
-          found.offer(c + piv[j], c, j);
-        }
-        search_least(i, xq, found, stack, piv, skip_p);
-        int32_t violator = -1;
-        double violator_cost = 0.0;
-        for (int q = 0; q < found.size && violator < 0; ++q) {
-          const int32_t j = found.idx[q];
-          const double c = found.cost[q];
-          if (violates(c - pu + piv[j], c, mu, magv[j])) violator = j, violator_cost = c;
-        }
-        // All kept arcs have negative reduced cost but none beyond the noise bound: arcs
-        // past them could still violate, so look at every arc with a key below pu.
-        if (violator < 0 && found.size == found.k && found.threshold() < pu)
-          violator = any_violation_below(i, xq, pu, mu, stack, piv, magv, violator_cost);
-        double least_key = std::numeric_limits<double>::infinity();
-        for (int q = 0; q < found.size; ++q) least_key = std::min(least_key, found.key[q]);
-        settle(i, least_key, violator >= 0, skip_p ? carried : 0.0);
-        if (violator >= 0) {
-          by_reduced.clear(), search_least(i, xq, by_reduced, stack, piv);
-          keep_list(i, by_reduced, violator, violator_cost), bad_sources[t].push_back(i);
+        const int32_t ge = std::min(hi, g + kGroup);
+        const uint32_t settled_here = skip_moved ? settle_group(g, ge, from_targets, stack) : 0u;
+        for (int32_t i = g; i < ge; ++i) {
+          if (((settled_here >> (i - g)) & 1u) || (from_targets && settled_[i])) continue;
+          price_source(i, skip_moved, by_reduced, found, stack, bad_sources[t]);
         }
       }
     });
@@ -269,6 +242,99 @@ class PricingPass {
     if (from_targets && !search_settled(bad_sources.back())) return -1;
     return count_violators(bad_sources);
   }
+  // Source i's least reduced cost, skipping what moved together with it since the last
+  // pass; its dynamic list is rewritten when it violates.
+  void price_source(int32_t i, bool skip_moved, TopK& by_reduced, TopK& found, NodeStack& stack,
+                    std::vector<int32_t>& bad) {
+    const double* piv = pi_ + ns_;
+    const double* magv = magnitude_ + ns_;
+    const double* xq = c_.source_points() + static_cast<size_t>(i) * tree_->dim();
+    const double pu = pi_[i], mu = magnitude_[i];
+    // Skipped arcs stay above -(carried bound) >= -(tol - 4u) mu: never a violation.
+    const double rise = skip_moved ? pu - pass_pi_[i] : 0.0;
+    const double skip_above = rise - rise_slack_;  // a node whose least rise is at least this is skipped
+    // ... and its arcs may have lost up to the slack, and the rounding of skip_above.
+    const double carried = carried_err(i, rise) + (skip_moved ? rise_slack_ + kUnitRoundoff * std::fabs(skip_above) : 0.0);
+    const double* skip_p = skip_moved && carried <= (tolerance_ - 4 * kUnitRoundoff) * mu ? &skip_above : nullptr;
+    found.clear();
+    // Its tree arc to its parent has the key pu (reduced cost 0): offered first, it
+    // lets the search prune from the start.
+    if (parent_[i] != root_) {
+      const int32_t j = parent_[i] - ns_;
+      const double c = c_(i, j);
+      found.offer(c + piv[j], c, j);
+    }
+    search_least(i, xq, found, stack, piv, skip_p);
+    int32_t violator = -1;
+    double violator_cost = 0.0;
+    for (int q = 0; q < found.size && violator < 0; ++q) {
+      const int32_t j = found.idx[q];
+      const double c = found.cost[q];
+      if (violates(c - pu + piv[j], c, mu, magv[j])) violator = j, violator_cost = c;
+    }
+    // All kept arcs have negative reduced cost but none beyond the noise bound: arcs
+    // past them could still violate, so look at every arc with a key below pu.
+    if (violator < 0 && found.size == found.k && found.threshold() < pu)
+      violator = any_violation_below(i, xq, pu, mu, stack, piv, magv, violator_cost, skip_p);
+    double least_key = std::numeric_limits<double>::infinity();
+    for (int q = 0; q < found.size; ++q) least_key = std::min(least_key, found.key[q]);
+    settle(i, least_key, violator >= 0, skip_p ? carried : 0.0);
+    if (violator >= 0) {
+      by_reduced.clear(), search_least(i, xq, by_reduced, stack, piv);
+      keep_list(i, by_reduced, violator, violator_cost), bad.push_back(i);
+    }
+  }
+
+  // Sources [g, ge) at once (neighbours: sources are numbered in k-d order). Where the
+  // target tree shows, for the box around them, that every node either moved with all of
+  // them (as search_least skips it for the one that rose most) or holds no key below the
+  // largest of their tree arcs' keys and potentials (no arc there can violate), each
+  // source's own search would find only its tree arc, and it is settled as that search
+  // settles it, without one. Returns the sources settled so (bit q: source g + q); the
+  // others (they cannot skip, hang from the root, or were settled already) search for
+  // themselves. CauchyDensity 256²: 224k of the fine level's ~400k searches after its
+  // second pass, those passes 1.15x faster.
+  uint32_t settle_group(int32_t g, int32_t ge, bool from_targets, NodeStack& stack) {
+    const int dim = tree_->dim();
+    if (dim > kMaxGroupDim) return 0u;
+    const double* piv = pi_ + ns_;
+    double box_lo[kMaxGroupDim], box_hi[kMaxGroupDim], key[kGroup], carried_of[kGroup];
+    for (int d = 0; d < dim; ++d) box_lo[d] = std::numeric_limits<double>::infinity(), box_hi[d] = -box_lo[d];
+    double largest_rise = -std::numeric_limits<double>::infinity(), largest_key = largest_rise;
+    uint32_t members = 0;
+    int count = 0;
+    for (int32_t i = g; i < ge; ++i) {
+      if ((from_targets && settled_[i]) || parent_[i] == root_) continue;
+      const double pu = pi_[i], mu = magnitude_[i];
+      const double rise = pu - pass_pi_[i], skip_above = rise - rise_slack_;
+      const double carried = carried_err(i, rise) + rise_slack_ + kUnitRoundoff * std::fabs(skip_above);
+      if (!(carried <= (tolerance_ - 4 * kUnitRoundoff) * mu)) continue;
+      const int32_t j = parent_[i] - ns_;
+      const double c = c_(i, j);
+      if (violates(c - pu + piv[j], c, mu, magnitude_[parent_[i]])) continue;
+      const double* xq = c_.source_points() + static_cast<size_t>(i) * dim;
+      for (int d = 0; d < dim; ++d) box_lo[d] = std::min(box_lo[d], xq[d]), box_hi[d] = std::max(box_hi[d], xq[d]);
+      largest_rise = std::max(largest_rise, rise);
+      largest_key = std::max({largest_key, c + piv[j], pu});
+      key[i - g] = c + piv[j], carried_of[i - g] = carried;
+      members |= 1u << (i - g), ++count;
+    }
+    if (count < 2) return 0u;
+    const double skip_above = largest_rise - rise_slack_;
+    stack.start();
+    while (!stack.empty()) {
+      const int32_t node = stack.pop().node;
+      if (least_rise_[node] >= skip_above) continue;
+      if (c_.box_box_bound(box_lo, box_hi, tree_->lo(node), tree_->hi(node)) + tree_->least(node) >= largest_key) continue;
+      const int32_t ch = tree_->child(node);
+      if (ch < 0) return 0u;  // targets some member may have a better arc to: each searches
+      stack.push(ch + 1, 0.0), stack.push(ch, 0.0);
+    }
+    for (int32_t i = g; i < ge; ++i)
+      if ((members >> (i - g)) & 1u) settle(i, key[i - g], false, carried_of[i - g]);
+    return members;
+  }
+
   // Source i's bound from the last pass carried over its rise since then.
   double carried_err(int32_t i, double rise) const { return settle_err_[i] + 2.01 * kUnitRoundoff * std::fabs(rise); }
   // Source i's bound after a pass whose least key over the arcs it looked at was
@@ -309,6 +375,17 @@ class PricingPass {
       if (settled_[i]) settle(i, pi_[i], false, carried_err(i, 0.0));
     }
     source_tree_->set_heights(source_heights_.data(), c_.uses_planes() ? c_.source_points() : nullptr);
+    // Sources that moved search for themselves: the search from the fallen targets passes
+    // over the nodes that hold no settled source (LogGRF 512²: those searches 1.3x faster).
+    holds_settled_.resize(source_tree_->nodes());
+    for (int32_t node = source_tree_->nodes() - 1; node >= 0; --node) {
+      const int32_t ch = source_tree_->child(node);
+      char any = 0;
+      if (ch >= 0) any = holds_settled_[ch] | holds_settled_[ch + 1];
+      else
+        for (int32_t i = source_tree_->begin(node), e = source_tree_->end(node); i < e && !any; ++i) any = settled_[i];
+      holds_settled_[node] = any;
+    }
     return true;
   }
 
@@ -341,6 +418,7 @@ class PricingPass {
         stack.start();
         while (!stack.empty()) {
           const int32_t node = stack.pop().node;
+          if (!holds_settled_[node]) continue;
           // The bound is below c - pi_s for every source inside; the slack covers the
           // rounding of key < pi_s against it.
           const double bound = node_bound(*source_tree_, yq, node);
@@ -406,19 +484,35 @@ class PricingPass {
     return true;
   }
 
+  static constexpr double kNoCeiling = std::numeric_limits<double>::infinity();
+  // A first pass's search starts knowing a bound: the previous source (its neighbour:
+  // sources are numbered in k-d order) listed k distinct targets, so source i's k-th least
+  // key is at most the largest of its keys to those, and nodes whose bound is above that
+  // hold none of its k. Without it the depth-first search spends its first leaves finding
+  // such a bound: CauchyDensity 256²'s fine first pass 0.30 -> 0.18 s. Ties at the bound
+  // stay in (the ceiling is the next double up), but which of several tied targets a list
+  // keeps can change. The first source of each kRowBlock starts without one, so that the
+  // lists do not depend on how parallel_rows shared the sources out; and so does every
+  // source when there are fewer than k targets (a list then repeats its least).
+  double ceiling_from(int32_t i, const int32_t* targets, int k, const double* height) const {
+    double most = -std::numeric_limits<double>::infinity();
+    for (int q = 0; q < k; ++q) most = std::max(most, c_(i, targets[q]) + height[targets[q]]);
+    return std::nextafter(most, kNoCeiling);
+  }
+
   // Branch and bound for the least keys c_ij + height[j] of source i, with the tree's
   // per-node least heights set from the same `height`. A node is skipped when its bound is
   // no less than the k-th key found; in floating point the bound never exceeds the key of
   // a point inside (see box_bound).
   // With `skip_above` (the source's own rise since the last pass less rise_slack_, given
   // when its carried bound allows: see settle_err_), nodes whose targets all rose at least
-  // that much are skipped too.
-  void search_least(int32_t i, const double* xq, TopK& top, NodeStack& stack,
-                    const double* height, const double* skip_above = nullptr) const {
+  // that much are skipped too; with `ceiling`, nodes whose bound reaches it.
+  void search_least(int32_t i, const double* xq, TopK& top, NodeStack& stack, const double* height,
+                    const double* skip_above = nullptr, double ceiling = kNoCeiling) const {
     stack.start();
     while (!stack.empty()) {
       const auto [node, bound] = stack.pop();
-      if (bound >= top.threshold()) continue;
+      if (bound >= std::min(top.threshold(), ceiling)) continue;
       if (skip_above && least_rise_[node] >= *skip_above) continue;
       const int32_t ch = tree_->child(node);
       if (ch < 0) {
@@ -428,7 +522,7 @@ class PricingPass {
         }
         continue;
       }
-      const double limit = top.threshold();
+      const double limit = std::min(top.threshold(), ceiling);
       const double b0 = node_bound(*tree_, xq, ch, limit), b1 = node_bound(*tree_, xq, ch + 1, limit);
       // Push the farther child first so the nearer one is searched first.
       if (b0 <= b1) {
@@ -455,12 +549,17 @@ class PricingPass {
     return std::max(plain, c_.plane_bound(xq, tree.lo(node), tree.hi(node), tree.plane(node)));
   }
 
-  // A target whose arc from source i violates (its cost in `cost`), or -1.
-  int32_t any_violation_below(int32_t i, const double* xq, double pu, double mu,
-                              NodeStack& stack, const double* piv, const double* magv, double& cost) const {
+  // A target whose arc from source i violates (its cost in `cost`), or -1. With
+  // `skip_above` it passes over the nodes the source's own search skipped (see
+  // search_least): their arcs cannot violate, so the first violating target found is the
+  // same.
+  int32_t any_violation_below(int32_t i, const double* xq, double pu, double mu, NodeStack& stack,
+                              const double* piv, const double* magv, double& cost,
+                              const double* skip_above = nullptr) const {
     stack.start();
     while (!stack.empty()) {
       const int32_t node = stack.pop().node;
+      if (skip_above && least_rise_[node] >= *skip_above) continue;
       const int32_t ch = tree_->child(node);
       if (ch < 0) {
         for (int32_t j = tree_->begin(node), e = tree_->end(node); j < e; ++j) {

@@ -94,14 +94,17 @@ inline int64_t fixed_point_total(int64_t n, int64_t m) {
 // first round searches only the sources that moved, which sit together, so halves fixed in
 // advance left one thread with most of the work (the passes of CauchyDensity 256²'s fine
 // level ran 1.45-1.54x faster on two threads than on one with halves, 1.74x with chunks).
-// A thread may get several chunks, one at a time.
+// A thread may get several chunks, one at a time. Chunks start at multiples of kRowBlock,
+// so a body that carries something from row to row within such a block (and starts afresh
+// at each block) computes the same on any number of threads.
+constexpr int32_t kRowBlock = 64;
 template <class Body>
 void parallel_rows(int32_t count, int threads, Body body) {
   if (threads <= 1 || count < 256) {
     body(0, count, 0);
     return;
   }
-  const int64_t chunk = std::max<int64_t>(256, count / (threads * 32));
+  const int64_t chunk = (std::max<int64_t>(256, count / (threads * 32)) + kRowBlock - 1) / kRowBlock * kRowBlock;
   std::atomic<int64_t> next{0};  // 64 bits: it runs past count by up to a chunk a thread
   on_threads(threads, [&](int t) {
     for (int64_t lo; (lo = next.fetch_add(chunk, std::memory_order_relaxed)) < count;)
