@@ -242,6 +242,20 @@ class PricingPass {
     if (from_targets && !search_settled(bad_sources.back())) return -1;
     return count_violators(bad_sources);
   }
+  // What a source's search may skip: the nodes whose least rise is at least `above` (its
+  // own rise since the last pass less rise_slack_), when `allowed`; then its bound carries
+  // `carried`. Skipped arcs stay above -(carried bound) >= -(tol - 4u) mu: never a violation.
+  struct Skip {
+    double rise, above, carried;
+    bool allowed;
+  };
+  Skip skip_of(int32_t i) const {
+    const double rise = pi_[i] - pass_pi_[i], above = rise - rise_slack_;
+    // Skipped arcs may have lost up to the slack, and the rounding of `above`.
+    const double carried = carried_err(i, rise) + rise_slack_ + kUnitRoundoff * std::fabs(above);
+    return {rise, above, carried, carried <= (tolerance_ - 4 * kUnitRoundoff) * magnitude_[i]};
+  }
+
   // Source i's least reduced cost, skipping what moved together with it since the last
   // pass; its dynamic list is rewritten when it violates.
   void price_source(int32_t i, bool skip_moved, TopK& by_reduced, TopK& found, NodeStack& stack,
@@ -250,12 +264,8 @@ class PricingPass {
     const double* magv = magnitude_ + ns_;
     const double* xq = c_.source_points() + static_cast<size_t>(i) * tree_->dim();
     const double pu = pi_[i], mu = magnitude_[i];
-    // Skipped arcs stay above -(carried bound) >= -(tol - 4u) mu: never a violation.
-    const double rise = skip_moved ? pu - pass_pi_[i] : 0.0;
-    const double skip_above = rise - rise_slack_;  // a node whose least rise is at least this is skipped
-    // ... and its arcs may have lost up to the slack, and the rounding of skip_above.
-    const double carried = carried_err(i, rise) + (skip_moved ? rise_slack_ + kUnitRoundoff * std::fabs(skip_above) : 0.0);
-    const double* skip_p = skip_moved && carried <= (tolerance_ - 4 * kUnitRoundoff) * mu ? &skip_above : nullptr;
+    const Skip skip = skip_moved ? skip_of(i) : Skip{0.0, 0.0, carried_err(i, 0.0), false};
+    const double* skip_p = skip.allowed ? &skip.above : nullptr;
     found.clear();
     // Its tree arc to its parent has the key pu (reduced cost 0): offered first, it
     // lets the search prune from the start.
@@ -278,7 +288,7 @@ class PricingPass {
       violator = any_violation_below(i, xq, pu, mu, stack, piv, magv, violator_cost, skip_p);
     double least_key = std::numeric_limits<double>::infinity();
     for (int q = 0; q < found.size; ++q) least_key = std::min(least_key, found.key[q]);
-    settle(i, least_key, violator >= 0, skip_p ? carried : 0.0);
+    settle(i, least_key, violator >= 0, skip_p ? skip.carried : 0.0);
     if (violator >= 0) {
       by_reduced.clear(), search_least(i, xq, by_reduced, stack, piv);
       keep_list(i, by_reduced, violator, violator_cost), bad.push_back(i);
@@ -306,17 +316,16 @@ class PricingPass {
     for (int32_t i = g; i < ge; ++i) {
       if ((from_targets && settled_[i]) || parent_[i] == root_) continue;
       const double pu = pi_[i], mu = magnitude_[i];
-      const double rise = pu - pass_pi_[i], skip_above = rise - rise_slack_;
-      const double carried = carried_err(i, rise) + rise_slack_ + kUnitRoundoff * std::fabs(skip_above);
-      if (!(carried <= (tolerance_ - 4 * kUnitRoundoff) * mu)) continue;
+      const Skip skip = skip_of(i);
+      if (!skip.allowed) continue;
       const int32_t j = parent_[i] - ns_;
       const double c = c_(i, j);
       if (violates(c - pu + piv[j], c, mu, magnitude_[parent_[i]])) continue;
       const double* xq = c_.source_points() + static_cast<size_t>(i) * dim;
       for (int d = 0; d < dim; ++d) box_lo[d] = std::min(box_lo[d], xq[d]), box_hi[d] = std::max(box_hi[d], xq[d]);
-      largest_rise = std::max(largest_rise, rise);
+      largest_rise = std::max(largest_rise, skip.rise);
       largest_key = std::max({largest_key, c + piv[j], pu});
-      key[i - g] = c + piv[j], carried_of[i - g] = carried;
+      key[i - g] = c + piv[j], carried_of[i - g] = skip.carried;
       members |= 1u << (i - g), ++count;
     }
     if (count < 2) return 0u;
