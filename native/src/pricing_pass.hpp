@@ -264,7 +264,7 @@ class PricingPass {
     const double* magv = magnitude_ + ns_;
     const double* xq = c_.source_points() + static_cast<size_t>(i) * tree_->dim();
     const double pu = pi_[i], mu = magnitude_[i];
-    const Skip skip = skip_moved ? skip_of(i) : Skip{0.0, 0.0, carried_err(i, 0.0), false};
+    const Skip skip = skip_moved ? skip_of(i) : Skip{0.0, 0.0, 0.0, false};  // the first least-only pass skips nothing
     const double* skip_p = skip.allowed ? &skip.above : nullptr;
     found.clear();
     // Its tree arc to its parent has the key pu (reduced cost 0): offered first, it
@@ -288,7 +288,7 @@ class PricingPass {
       violator = any_violation_below(i, xq, pu, mu, stack, piv, magv, violator_cost, skip_p);
     double least_key = std::numeric_limits<double>::infinity();
     for (int q = 0; q < found.size; ++q) least_key = std::min(least_key, found.key[q]);
-    settle(i, least_key, violator >= 0, skip_p ? skip.carried : 0.0);
+    settle(i, least_key, violator >= 0, skip.allowed ? skip.carried : 0.0);
     if (violator >= 0) {
       by_reduced.clear(), search_least(i, xq, by_reduced, stack, piv);
       keep_list(i, by_reduced, violator, violator_cost), bad.push_back(i);
@@ -498,7 +498,7 @@ class PricingPass {
   // sources are numbered in k-d order) listed k distinct targets, so source i's k-th least
   // key is at most the largest of its keys to those, and nodes whose bound is above that
   // hold none of its k. Without it the depth-first search spends its first leaves finding
-  // such a bound: CauchyDensity 256²'s fine first pass 0.30 -> 0.18 s. Ties at the bound
+  // such a bound: CauchyDensity 256²'s fine first pass 0.30 -> 0.20 s. Ties at the bound
   // stay in (the ceiling is the next double up), but which of several tied targets a list
   // keeps can change. The first source of each kRowBlock starts without one, so that the
   // lists do not depend on how parallel_rows shared the sources out; and so does every
