@@ -244,3 +244,32 @@ def test_pricing_with_planes_under_the_potentials_stays_exact(dim, offset, rng):
     C = ((x[:, None, :] - y[None, :, :]) ** 2).sum(-1)
     assert res.cost == pytest.approx(ot.emd2(a, b, C, numItermax=10**7), rel=1e-9)
     certified(res, a, b, cost=C)
+
+
+@pytest.mark.parametrize("metric, dim", [("sqeuclidean", 2), ("sqeuclidean", 3), ("euclidean", 2), ("sphere", 3)])
+def test_zero_mass_duals_are_the_largest_feasible(metric, dim):
+    """A zero-mass point's dual is the least cost minus the other side's dual, over every point
+    of the other side (targets first, against the sources with mass; then sources, against
+    every target): the same values as a scan of the dense costs, on one thread and on two.
+    Squared costs find them through planes under the duals, the others through the least
+    dual of each k-d node."""
+    rng = np.random.default_rng(11)
+    n, m = 1500, 1800
+    x, y = rng.standard_normal((n, dim)), rng.standard_normal((m, dim))
+    if metric == "sphere":
+        x /= np.linalg.norm(x, axis=1, keepdims=True)
+        y /= np.linalg.norm(y, axis=1, keepdims=True)
+    a = rng.random(n) * (rng.random(n) < 0.1)
+    b = rng.random(m) * (rng.random(m) < 0.2)
+    b *= a.sum() / b.sum()
+    p = 1 if metric == "euclidean" else 2
+    res = tr.solve(a, b, x, y, metric=metric, p=p, threads=1)
+    C = tr.cost_matrix(x, y, metric=metric, p=p)
+    zs, zt = a == 0, b == 0
+    want_v = (C[~zs][:, zt] - res.u[~zs, None]).min(axis=0)
+    np.testing.assert_allclose(res.v[zt], want_v, rtol=0, atol=1e-12 * np.abs(C).max())
+    want_u = (C[zs] - res.v[None, :]).min(axis=1)
+    np.testing.assert_allclose(res.u[zs], want_u, rtol=0, atol=1e-12 * np.abs(C).max())
+    two = tr.solve(a, b, x, y, metric=metric, p=p, threads=2)
+    assert np.array_equal(two.u, res.u) and np.array_equal(two.v, res.v)
+    certified(res, a, b, x, y, metric=metric, p=p)

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "hot.hpp"
@@ -260,5 +261,17 @@ struct TorusCost {
     return shaved(power_p(std::sqrt(s), p));
   }
 };
+
+// A lower bound of cost + height from xq to the points of a tree node: the box's distance
+// plus the node's least height, or through the plane under its heights where the tree
+// keeps planes and the cost can use them. Where the first already reaches `limit` (the
+// node will be skipped), the plane is not tried.
+template <class Cost>
+DI_HOT double node_lower_bound(const Cost& cost, const KdTree& tree, const double* xq, int32_t node,
+                               double limit = std::numeric_limits<double>::infinity()) {
+  const double plain = cost.box_bound(xq, tree.lo(node), tree.hi(node)) + tree.least(node);
+  if (!tree.has_planes() || plain >= limit) return plain;
+  return std::max(plain, cost.plane_bound(xq, tree.lo(node), tree.hi(node), tree.plane(node)));
+}
 
 }  // namespace di

@@ -356,10 +356,10 @@ inline void reorder(std::vector<int32_t>& keep, std::vector<int64_t>& mass, cons
   mass.swap(m2);
 }
 
-// min over the points of a k-d tree of cost(query, point) + height: branch and bound on the
-// cost's box bound plus each node's least height (tree.set_heights first). `eval(pos)` is
-// the cost from the query to the point at tree position pos, `xq` the query's embedded
-// coordinates. The same minimum as a scan of every point, visiting a few leaves.
+// min over the points of a k-d tree of cost(query, point) + height: branch and bound on
+// node_lower_bound (tree.set_heights first). `eval(pos)` is the cost from the query to the
+// point at tree position pos, `xq` the query's embedded coordinates. The same minimum as a
+// scan of every point, visiting a few leaves.
 template <class Cost, class Eval>
 double least_over_tree(const KdTree& tree, const Cost& cost, const double* xq, const double* height, Eval eval,
                        NodeStack& stack) {
@@ -373,8 +373,7 @@ double least_over_tree(const KdTree& tree, const Cost& cost, const double* xq, c
       for (int32_t k = tree.begin(node), e = tree.end(node); k < e; ++k) best = std::min(best, eval(k) + height[k]);
       continue;
     }
-    const double b0 = cost.box_bound(xq, tree.lo(ch), tree.hi(ch)) + tree.least(ch);
-    const double b1 = cost.box_bound(xq, tree.lo(ch + 1), tree.hi(ch + 1)) + tree.least(ch + 1);
+    const double b0 = node_lower_bound(cost, tree, xq, ch, best), b1 = node_lower_bound(cost, tree, xq, ch + 1, best);
     if (b0 <= b1) {  // the nearer child last, so it is searched first
       if (b1 < best) stack.push(ch + 1, b1);
       if (b0 < best) stack.push(ch, b0);
@@ -384,6 +383,26 @@ double least_over_tree(const KdTree& tree, const Cost& cost, const double* xq, c
     }
   }
   return best;
+}
+
+// A k-d tree over `count` points (row-major, `dim` each) with heights: height_of(k) for the
+// point at input index k. Planes are fitted under the heights where the cost can use them:
+// the duals of zero-mass points vary like the squared distance itself, so a node's least
+// height alone bounds little (Shapes 512², 245k zero sources: 3.98 s of a 4.2 s solve).
+template <class Cost, class HeightOf>
+void build_height_tree(KdTree& tree, std::vector<double>& h, const Cost& cost, const double* pts, int32_t count,
+                       int dim, HeightOf height_of) {
+  tree.build(pts, count, dim);
+  h.resize(static_cast<size_t>(count));
+  for (int32_t k = 0; k < count; ++k) h[k] = height_of(tree.order()[k]);
+  if (!cost.uses_planes()) {
+    tree.set_heights(h.data());
+    return;
+  }
+  std::vector<double> ordered(static_cast<size_t>(count) * dim);
+  for (int32_t k = 0; k < count; ++k)
+    std::copy_n(pts + static_cast<size_t>(tree.order()[k]) * dim, dim, ordered.begin() + static_cast<size_t>(k) * dim);
+  tree.set_heights(h.data(), ordered.data());
 }
 
 // Solve the transportation problem for one cost. Masses must be non-negative and finite
@@ -482,34 +501,38 @@ Result solve_transport(MakeCost make_cost, int32_t n, int32_t m, const double* a
   for (int32_t i = 0; i < n; ++i)
     if (!src_active[i]) zero_sources.push_back(i);
   if constexpr (Cost::kPrunable) {
-    NodeStack stack;
+    // Each search writes only its own dual: shared out over the threads, the same duals.
+    const int threads = resolve_threads(opt.threads);
+    std::vector<NodeStack> stacks(static_cast<size_t>(threads));
     const int ed = full.embed_dim();
     if (!zero_targets.empty() && !src_keep.empty()) {
       KdTree sources;
-      std::vector<double> pts(src_keep.size() * static_cast<size_t>(ed));
+      std::vector<double> pts(src_keep.size() * static_cast<size_t>(ed)), h;
       for (size_t k = 0; k < src_keep.size(); ++k)
         for (int d = 0; d < ed; ++d) pts[k * ed + d] = full.source_points()[static_cast<size_t>(src_keep[k]) * ed + d];
-      sources.build(pts.data(), static_cast<int32_t>(src_keep.size()), ed);
-      std::vector<double> h(src_keep.size());
-      for (size_t k = 0; k < h.size(); ++k) h[k] = -res.u[src_keep[sources.order()[k]]];
-      sources.set_heights(h.data());
-      for (int32_t j : zero_targets) {
-        const double best = least_over_tree(sources, full, full.target_points() + static_cast<size_t>(j) * ed, h.data(),
-                                            [&](int32_t k) { return full(src_keep[sources.order()[k]], j); }, stack);
-        res.v[j] = std::isfinite(best) ? best : 0.0;
-      }
+      build_height_tree(sources, h, full, pts.data(), static_cast<int32_t>(src_keep.size()), ed,
+                        [&](int32_t k) { return -res.u[src_keep[k]]; });
+      parallel_rows(static_cast<int32_t>(zero_targets.size()), threads, [&](int32_t lo, int32_t hi, int t) {
+        for (int32_t q = lo; q < hi; ++q) {
+          const int32_t j = zero_targets[q];
+          const double best = least_over_tree(sources, full, full.target_points() + static_cast<size_t>(j) * ed, h.data(),
+                                              [&](int32_t k) { return full(src_keep[sources.order()[k]], j); }, stacks[t]);
+          res.v[j] = std::isfinite(best) ? best : 0.0;
+        }
+      });
     }
     if (!zero_sources.empty()) {
       KdTree targets;
-      targets.build(full.target_points(), m, ed);
-      std::vector<double> h(m);
-      for (int32_t k = 0; k < m; ++k) h[k] = -res.v[targets.order()[k]];
-      targets.set_heights(h.data());
-      for (int32_t i : zero_sources) {
-        const double best = least_over_tree(targets, full, full.source_points() + static_cast<size_t>(i) * ed, h.data(),
-                                            [&](int32_t k) { return full(i, targets.order()[k]); }, stack);
-        res.u[i] = std::isfinite(best) ? best : 0.0;
-      }
+      std::vector<double> h;
+      build_height_tree(targets, h, full, full.target_points(), m, ed, [&](int32_t j) { return -res.v[j]; });
+      parallel_rows(static_cast<int32_t>(zero_sources.size()), threads, [&](int32_t lo, int32_t hi, int t) {
+        for (int32_t q = lo; q < hi; ++q) {
+          const int32_t i = zero_sources[q];
+          const double best = least_over_tree(targets, full, full.source_points() + static_cast<size_t>(i) * ed, h.data(),
+                                              [&](int32_t k) { return full(i, targets.order()[k]); }, stacks[t]);
+          res.u[i] = std::isfinite(best) ? best : 0.0;
+        }
+      });
     }
   } else {
     for (int32_t j : zero_targets) {

@@ -21,6 +21,7 @@
 #include <utility>
 #include <vector>
 
+#include "costs.hpp"
 #include "hot.hpp"
 #include "kdtree.hpp"
 #include "pricing.hpp"
@@ -547,15 +548,11 @@ class PricingPass {
   // Heights for the k-d search, with planes under them where the cost can use them.
   void set_tree_heights(const double* h) { tree_->set_heights(h, c_.uses_planes() ? c_.target_points() : nullptr); }
 
-  // A lower bound of cost + height from xq to the targets of a tree node: the box's
-  // distance plus the node's least height, or through the plane under its heights. Where
-  // the first already reaches `limit` (the node will be skipped), the plane is not tried.
+  // A lower bound of cost + height from xq to a tree node's points (node_lower_bound).
   double node_bound(const double* xq, int32_t node) const { return node_bound(*tree_, xq, node); }
   DI_HOT double node_bound(const KdTree& tree, const double* xq, int32_t node,
                     double limit = std::numeric_limits<double>::infinity()) const {
-    const double plain = c_.box_bound(xq, tree.lo(node), tree.hi(node)) + tree.least(node);
-    if (!tree.has_planes() || plain >= limit) return plain;
-    return std::max(plain, c_.plane_bound(xq, tree.lo(node), tree.hi(node), tree.plane(node)));
+    return node_lower_bound(c_, tree, xq, node, limit);
   }
 
   // A target whose arc from source i violates (its cost in `cost`), or -1. With
