@@ -32,6 +32,13 @@ def degenerate_cases(rng):
     half = np.r_[np.zeros((5000, 2)), rng.random((5000, 2))]
     yield "5k coincident + 5k random sources -> 10k random targets", np.full(n, 1 / n), np.full(n, 1 / n), half, \
         rng.random((n, 2)), None
+    side = (np.arange(256) + 0.5) / 256
+    lattice = np.stack(np.meshgrid(side, side), -1).reshape(-1, 2)
+    dot, image = np.zeros(len(lattice)), rng.random(len(lattice))
+    dot[len(lattice) // 3] = 1.0
+    yield "a one-dot 256² image -> a 256² image", dot, image / image.sum(), lattice, lattice, None
+    yield "no mass on either side, 100k points a side", np.zeros(100000), np.zeros(100000), \
+        rng.random((100000, 2)), rng.random((100000, 2)), None
     x = rng.random((20000, 2)) + 1e8
     yield "20k points offset by 1e8", np.full(20000, 1 / 20000), np.full(20000, 1 / 20000), x, \
         rng.random((20000, 2)) + 1e8, None

@@ -394,8 +394,12 @@ def _closed_form(prob, budget):
     """The plan when a side has at most one point with mass: that point gives to (or takes
     from) every point of the other side. Duals: 0 there, the costs to it on the other side,
     and for points without mass the largest values that keep u_i + v_j <= c_ij. None when
-    both sides have two or more points with mass."""
+    both sides have two or more points with mass, and for geometric costs when that side
+    has points without mass: their duals are k-d searches in the native solve, where a scan
+    here costs every pair (a one-dot 128² image against a 128² image took 13 s)."""
     on_a, on_b = np.flatnonzero(prob.a > 0), np.flatnonzero(prob.b > 0)
+    if prob.cost is None and ((on_a.shape[0] <= 1 and prob.n > 1) or (on_b.shape[0] <= 1 and prob.m > 1)):
+        return None
     if on_a.shape[0] == 0:  # no mass at all (the totals agree): an empty plan
         v = _least_slack(_flipped(prob), np.arange(prob.m), np.zeros(prob.n), budget)
         return TransportResult(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0), 0.0, np.zeros(prob.n), v,
@@ -476,7 +480,7 @@ def _native_solve(prob, budget, opts, warm):
     # source's cheapest targets good candidates even when one set is a moved copy of the
     # other. Duals are mapped back exactly to the original cost below.
     align = None
-    if prob.metric == "euclidean" and prob.p == 2:
+    if prob.metric == "euclidean" and prob.p == 2 and sa > 0 and sb > 0:
         # Sums by ufuncs, not BLAS products: OpenBLAS's threads spin for a while after a
         # product and take a core from the solver's second thread.
         mx, my = (a[:, None] * x).sum(0) / sa, (b[:, None] * y).sum(0) / sb

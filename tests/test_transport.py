@@ -273,3 +273,29 @@ def test_zero_mass_duals_are_the_largest_feasible(metric, dim):
     two = tr.solve(a, b, x, y, metric=metric, p=p, threads=2)
     assert np.array_equal(two.u, res.u) and np.array_equal(two.v, res.v)
     certified(res, a, b, x, y, metric=metric, p=p)
+
+
+def test_one_point_with_mass_among_many_without():
+    """One dot on a 48² lattice against a random image: the dot gives every target its mass,
+    and the other sources' duals (no mass) are the dense scan's minima, as for any zero-mass
+    point; with no mass on either side the plan is empty and the duals still certify."""
+    side = (np.arange(48) + 0.5) / 48
+    pts = np.stack(np.meshgrid(side, side), -1).reshape(-1, 2)
+    rng = np.random.default_rng(5)
+    a, b = np.zeros(len(pts)), rng.random(len(pts))
+    a[700], b[::5] = 1.0, 0.0
+    b /= b.sum()
+    C = tr.cost_matrix(pts, pts)
+    for x, y, aa, bb, Cs in [(pts, pts, a, b, C), (pts, pts, b, a, C.T)]:
+        res = tr.solve(aa, bb, x, y)
+        certified(res, aa, bb, x, y)
+        plan = np.zeros(C.shape)
+        np.add.at(plan, (res.source, res.target), res.mass)
+        dot_row = np.outer(aa, bb)
+        np.testing.assert_allclose(plan, dot_row, rtol=0, atol=1e-15)
+        assert res.cost == pytest.approx(float((Cs * dot_row).sum()), rel=1e-12)
+        zs = aa == 0
+        np.testing.assert_allclose(res.u[zs], (Cs[zs] - res.v[None, :]).min(axis=1), rtol=0, atol=1e-12)
+    none = tr.solve(np.zeros(len(pts)), np.zeros(len(pts)), pts, pts)
+    assert none.cost == 0.0 and none.mass.size == 0
+    certified(none, np.zeros(len(pts)), np.zeros(len(pts)), pts, pts)
