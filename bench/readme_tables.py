@@ -282,8 +282,15 @@ def robustness_table():
         if rows:
             mem_lines.append(f"{ENVS[env]}: " + ", ".join(f"{num(r['n'])} points {r['peak_mb']:.0f} MB measured / "
                                                          f"{r['estimate_mb']:.0f} MB estimated" for r in rows))
+    probes = []
+    for env, run in runs.items():
+        lat = (run or {}).get("memory_latency_ns") or {}
+        if all(lat.get(k) and "8192 KiB" in lat[k] for k in ("before", "after")):
+            probes.append(f"{ENVS[env]}: {lat['before']['8192 KiB']:.0f} ns before, {lat['after']['8192 KiB']:.0f} ns after")
     d = next(v for v in runs.values() if v)
     return "\n".join(lines) + (f"\n\n{case}: {text}." if limits else "") + \
+        ("\n\nA dependent load from a random place in 8 MiB (bench/latency_probe.c; ~20 ns in a fast hour): "
+         + "; ".join(probes) + "." if probes else "") + \
         ("\n\nPeak memory of a solve (random masses, n × n, a fresh process each) against the estimate "
          "`solve` checks before it starts: " + "; ".join(mem_lines) + "." if mem_lines else "") + \
         f"\n\nFrom {provenance(d, 'robustness-<env>.json')}."
@@ -434,7 +441,8 @@ def summary_table():
     rob = load("robustness", "py313") or load("robustness", "py311")
     if rob:
         rows = {r["case"]: r for r in rob["rows"]}
-        for case in ("10k sources at one point -> 10k random targets", "16 sources -> 200k random targets"):
+        for case in ("10k sources at one point -> 10k random targets", "16 sources -> 200k random targets",
+                     "a one-dot 256² image -> a 256² image"):
             if case in rows:
                 lines.append(f"| {case} | {rows[case]['seconds']:.2f} s | what users bring |")
         big = [m for m in rob.get("memory", []) if m["n"] >= 1000000]

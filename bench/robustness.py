@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from common import measure, write_json  # noqa: E402
+from common import measure, memory_latency, write_json  # noqa: E402
 
 from displacement_interpolation.core import transport as tr  # noqa: E402
 
@@ -101,6 +101,7 @@ def main():
     args = ap.parse_args()
     rng = np.random.default_rng(25)
     rows, failed = [], []
+    latency_before = memory_latency()  # the machine's state: its shared L3 makes solves 1.5-2x slower in some hours
     for name, a, b, x, y, target in degenerate_cases(rng):
         res, secs, peak = measure(tr.solve, a, b, x, y)
         cert = tr.verify(res, a, b, x, y)
@@ -113,7 +114,8 @@ def main():
     print(f"{limit['case']}: {limit['outcome']} after {limit['seconds']:.2f} s", flush=True)
     memory = memory_rows(args.memory_sizes)
     failed += [f"random masses {m['n']} a side" for m in memory if not m["certified"]]
-    write_json("robustness", {"rows": rows, "time_limit": limit, "memory": memory})
+    write_json("robustness", {"rows": rows, "time_limit": limit, "memory": memory,
+                              "memory_latency_ns": {"before": latency_before, "after": memory_latency()}})
     if failed or limit["outcome"] != "time limit":
         raise SystemExit(f"failed: {failed or limit}")
 
