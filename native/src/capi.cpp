@@ -97,9 +97,11 @@ int32_t run(Make make, const di_request* rq, di_result* out, di::Control* ctl) {
   if (r.status != di::OPTIMAL) return r.status;
   const size_t nnz = r.source.size();
   if (static_cast<int64_t>(nnz) > out->capacity) throw std::logic_error("the plan has more entries than a basis");
-  std::memcpy(out->source, r.source.data(), nnz * sizeof(int32_t));
-  std::memcpy(out->target, r.target.data(), nnz * sizeof(int32_t));
-  std::memcpy(out->mass, r.mass.data(), nnz * sizeof(double));
+  if (nnz > 0) {  // an empty plan (no mass at all) has no data() to copy from
+    std::memcpy(out->source, r.source.data(), nnz * sizeof(int32_t));
+    std::memcpy(out->target, r.target.data(), nnz * sizeof(int32_t));
+    std::memcpy(out->mass, r.mass.data(), nnz * sizeof(double));
+  }
   std::memcpy(out->u, r.u.data(), r.u.size() * sizeof(double));
   std::memcpy(out->v, r.v.data(), r.v.size() * sizeof(double));
   out->nnz = static_cast<int64_t>(nnz);
