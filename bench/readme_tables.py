@@ -448,8 +448,10 @@ def summary_table():
         big = [m for m in rob.get("memory", []) if m["n"] >= 1000000]
         if big:
             cert = ", certified over all 10¹² pairs" if big[0].get("certified") else ""
+            lat = ((rob.get("memory_latency_ns") or {}).get("after") or {}).get("8192 KiB")
+            state = f" (a load from 8 MiB took {lat:.0f} ns after the run; ~20 ns in a fast hour)" if lat else ""
             lines.append(f"| random masses, 1,000,000 a side | {big[0]['seconds']:.0f} s, {big[0]['peak_mb'] / 1024:.2f} GB "
-                         f"peak{cert} | what users bring |")
+                         f"peak{cert}{state} | what users bring |")
     return "\n".join(lines) + "\n\nFrom `bench/results/` (`make bench`); the tables behind each line are in " \
         "[docs/benchmarks.md](docs/benchmarks.md)."
 
