@@ -203,14 +203,17 @@ def test_north_west_rule_in_cells_matches_the_fraction_form(ties, rng):
     assert (np.diff(rank_b[ib][order])[np.diff(cell_a[ia][order]) == 0] >= 0).all()
 
 
-@pytest.mark.parametrize("kind", ["random", "lattice", "coincident", "3d"])
+@pytest.mark.parametrize("kind", ["random", "lattice", "coincident", "3d", "3d lattice"])
 def test_kd_cells_follow_the_median_split_rule(kind, rng):
     """The native cells of a multiscale level equal the rule's, tie handling included (a
-    lattice ties whole rows), and their sizes differ by at most one."""
+    lattice ties whole rows; a 3-D lattice ties points on two coordinates at once), and
+    their sizes differ by at most one."""
     if kind == "random":
         pts = rng.random((3001, 2))
     elif kind == "lattice":
         pts = np.stack(np.meshgrid(np.arange(37.0), np.arange(50.0), indexing="ij"), -1).reshape(-1, 2)
+    elif kind == "3d lattice":
+        pts = np.stack(np.meshgrid(np.arange(9.0), np.arange(11.0), np.arange(7.0), indexing="ij"), -1).reshape(-1, 3)
     elif kind == "coincident":
         pts = np.repeat(rng.random((40, 2)), 25, axis=0)
     else:

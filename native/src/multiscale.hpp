@@ -14,16 +14,28 @@ namespace di {
 
 // `rounds` times, every cell is split at its median along its widest extent, its lower
 // half taking floor(count / 2) points; points tied on that coordinate keep their order
-// from the rounds before (a stable sort), so lattice rows stay together. labels[k] is the
-// cell of point k, cells numbered in their order along the splits. (Not KdTree::build:
-// its nth_element splits order ties arbitrarily and stop at a leaf size, not a round.)
+// from the rounds before, so lattice rows stay together. labels[k] is the cell of point k,
+// cells numbered in their order along the splits. (Not KdTree::build: its nth_element
+// splits order ties arbitrarily and stop at a leaf size, not a round.)
+//
+// That order is the stable sort's of each round, but no round sorts: a cell's points in
+// it are ordered by their coordinates along the cell's split dimensions, the latest first
+// (each once), then by index, so a selection of the median by that comparison gives the
+// same halves in O(count) a cell where sorting took O(count log count) (200k random
+// points, 17 rounds: 191-233 ms sorted, 90-116 ms selected; a 256² lattice 12 -> 20 ms).
 inline void kd_cell_labels(const double* pts, int64_t count, int dim, int rounds, int64_t* labels) {
   std::vector<int64_t> order(static_cast<size_t>(count)), bounds{0, count}, next;
   std::iota(order.begin(), order.end(), int64_t(0));
-  std::vector<std::pair<double, int64_t>> keyed;  // (coordinate, point) of one cell, sorted contiguously
+  std::vector<std::vector<int>> dims(1), next_dims;  // per cell: its split dimensions, latest first
+  struct Keyed {
+    double first, second;
+    int64_t point;
+  };
+  std::vector<Keyed> keyed;  // one cell's points with their first two coordinates of the comparison
   std::vector<double> lo(dim), hi(dim);
   for (int r = 0; r < rounds; ++r) {
     next.assign(1, 0);
+    next_dims.clear();
     for (size_t c = 0; c + 1 < bounds.size(); ++c) {
       const int64_t b = bounds[c], e = bounds[c + 1];
       std::fill(lo.begin(), lo.end(), std::numeric_limits<double>::infinity());
@@ -36,15 +48,36 @@ inline void kd_cell_labels(const double* pts, int64_t count, int dim, int rounds
       int widest = 0;
       for (int d = 1; d < dim; ++d)
         if (hi[d] - lo[d] > hi[widest] - lo[widest]) widest = d;
-      keyed.resize(static_cast<size_t>(e - b));
-      for (int64_t k = b; k < e; ++k) keyed[k - b] = {pts[order[k] * dim + widest], order[k]};
-      std::stable_sort(keyed.begin(), keyed.end(), [](const auto& u, const auto& v) { return u.first < v.first; });
-      for (int64_t k = b; k < e; ++k) order[k] = keyed[k - b].second;
+      std::vector<int> split{widest};
+      for (int d : dims[c])
+        if (d != widest) split.push_back(d);
       const int64_t mid = b + (e - b) / 2;
-      if (mid > b) next.push_back(mid);
+      if (mid > b) {
+        // The first two coordinates of the comparison and the point, in sequence: only
+        // ties on both (a 3-D lattice) read further.
+        const int second = split.size() > 1 ? split[1] : split[0];
+        keyed.resize(static_cast<size_t>(e - b));
+        for (int64_t k = b; k < e; ++k)
+          keyed[k - b] = {pts[order[k] * dim + widest], pts[order[k] * dim + second], order[k]};
+        std::nth_element(keyed.begin(), keyed.begin() + (mid - b), keyed.end(), [&](const Keyed& u, const Keyed& v) {
+          if (u.first != v.first) return u.first < v.first;
+          if (u.second != v.second) return u.second < v.second;
+          for (size_t q = 2; q < split.size(); ++q) {
+            const double pu = pts[u.point * dim + split[q]], pv = pts[v.point * dim + split[q]];
+            if (pu < pv) return true;
+            if (pv < pu) return false;
+          }
+          return u.point < v.point;
+        });
+        for (int64_t k = b; k < e; ++k) order[k] = keyed[k - b].point;
+        next.push_back(mid);
+        next_dims.push_back(split);
+      }
       next.push_back(e);
+      next_dims.push_back(std::move(split));
     }
     bounds.swap(next);
+    dims.swap(next_dims);
   }
   for (size_t c = 0; c + 1 < bounds.size(); ++c)
     for (int64_t k = bounds[c]; k < bounds[c + 1]; ++k) labels[order[k]] = static_cast<int64_t>(c);
