@@ -177,11 +177,13 @@ def _prepare(a, b, x, y, metric, p, periods, cost):
 def memory_estimate(n, m, dim):
     """Bytes a solve of n x m points takes at its peak: the native solver's arrays (48
     candidate arcs of 12 B per source and their reverse index, ~256 B per source and ~192 B
-    per target of spanning tree, Euler tour, pricing state and k-d trees, the point
-    copies), the plan and duals in both worlds, and the coarse levels of the multiscale
-    start, with a quarter to spare. Measured peaks of random-masses solves (bench/robustness.py,
-    n = m): 160 MB at 100k, 519 MB at 300k, 1,696 MB at 1M, against 213, 576 and 1,845 MB here."""
-    per_source = 48 * 12 + 192 + 256 + 24 * dim
+    per target of spanning tree, Euler tour, pricing state and k-d trees, the tied arcs kept
+    beside the lists, the point copies), the plan and duals in both worlds, and the coarse
+    levels of the multiscale start, with a quarter to spare. Measured peaks of random-masses solves (bench/robustness.py,
+    n = m): 160 MB at 100k, 519 MB at 300k, 1,696 MB at 1M, against 227, 616 and 1,977 MB here."""
+    # ... and ~2 tied arcs a source on lattices (1.56-1.85 at DOTmark 256^2's fine level; none
+    # on random points), met in a pass (16 B, copied once) and kept (12 B, the old and the new).
+    per_source = 48 * 12 + 192 + 256 + 24 * dim + 2 * (2 * 16 + 2 * 12)
     per_target = 192 + 24 * dim
     plan = (n + m) * (4 + 4 + 8 + 8 + 8 + 3 * 8 * 3)
     return int((n * per_source + m * per_target + plan) * 5 / 4) + (32 << 20)
@@ -252,9 +254,10 @@ def _refine(x, a, lx, y, b, ly, coarse, emb_x, emb_y):
     axis = _principal_axes(cell, emb_x[s_idx], amount, cells_y)
     p_idx, t_idx, flow = _native.north_west(cell, (emb_x[s_idx] * axis[cell]).sum(1), amount, ly,
                                             (emb_y * axis[ly]).sum(1), b, cells_y)
-    # Rounding can split one (source, target) pair into two pieces: one arc each.
-    pair, where = np.unique(s_idx[p_idx].astype(np.int64) * y.shape[0] + t_idx, return_inverse=True)
-    return pair // y.shape[0], pair % y.shape[0], np.bincount(where.ravel(), weights=flow)
+    # Each (source, target) pair comes once: a source's stage-1 pieces lie on distinct
+    # coarse arcs of its cell, so they reach distinct target cells (and a repeat would do no
+    # harm: the warm tree's search from the supplies takes one arc per pair of nodes).
+    return s_idx[p_idx], t_idx, flow
 
 
 def _multiscale_start(prob, budget, opts):

@@ -2,7 +2,8 @@
 order and scattered, for source counts from 1 to 70,001, one cycle visits every source once;
 a search returns the first eligible source in scan order (in the scattered tail, first one
 within 32 sources of the last pivot's two ends, and not one 33 away), and the search shared
-with a partner thread returns the same arc and ends at the same place, scattered or not."""
+with a partner thread returns the same arc and ends at the same place, scattered or not; the
+shortlist's entries past its lists name the tied arcs kept beside them (source, target, cost)."""
 import re
 
 from helpers import run_native_check
@@ -18,3 +19,6 @@ def test_scan_orders_visit_every_source_once_and_shared_searches_agree(tmp_path)
     (cases, scattered, mismatches), = [
         tuple(map(int, m)) for m in re.findall(r"search cases (\d+) scattered searches (\d+) mismatches (\d+)", out)]
     assert cases == 24 and scattered > 100 and mismatches == 0, out
+    (entries, tie_mismatches), = [
+        tuple(map(int, m)) for m in re.findall(r"tie entries (\d+) mismatches (\d+)", out)]
+    assert entries > 50 and tie_mismatches == 0, out

@@ -7,9 +7,10 @@
 //  * Masses are converted to 64-bit fixed point with an exact common total, so flow
 //    updates, ratio tests and degeneracy decisions are exact integer arithmetic.
 //  * Arcs are never stored. Pricing scans a shortlist (the k cheapest targets of every
-//    source under the current duals, cost cached) with block search (in a round's tail,
-//    the sources next to the last pivot's two ends first); when the shortlist has no
-//    eligible arc, a pricing pass over all n*m pairs (both cores) refreshes it.
+//    source under the current duals, cost cached, and the arcs tied at the last pass
+//    beside them) with block search (in a round's tail, the sources next to the last
+//    pivot's two ends first); when the shortlist has no eligible arc, a pricing pass
+//    over all n*m pairs (both cores) refreshes it.
 //    For geometric costs that pass is a branch-and-bound search in a k-d tree over the
 //    targets (cost lower bound to a box + least target potential in it), which skips
 //    whole regions that provably hold no better arc; for dense costs it is a plain scan.
@@ -114,7 +115,7 @@ class TransportSimplex {
         }
       }
       for (int64_t entry; (entry = find_entering_arc()) >= 0;) {
-        pivot(list_.source_of(entry), list_.target[entry], list_.cost[entry]);
+        pivot(list_.source_of(entry), list_.target_of(entry), list_.cost_of(entry));
         ++iterations_;
         if (opt_.max_iterations > 0 && iterations_ >= opt_.max_iterations) return ITERATION_LIMIT;
         if ((iterations_ & 1023) == 0) {
@@ -263,6 +264,15 @@ class TransportSimplex {
       const double r = c - pu + tour_.potential(b);
       if (r < best && violates(r, c, mu, magnitude_[b], opt_.tolerance, drift))
         best = r, best_entry = static_cast<int64_t>(first + q);
+    }
+    if (!list_.tie_begin.empty()) {
+      for (int32_t k = list_.tie_begin[i], e = list_.tie_begin[i + 1]; k < e; ++k) {
+        const int32_t b = ns_ + list_.tie_target[k];
+        const double c = list_.tie_cost[k];
+        const double r = c - pu + tour_.potential(b);
+        if (r < best && violates(r, c, mu, magnitude_[b], opt_.tolerance, drift))
+          best = r, best_entry = static_cast<int64_t>(list_.target.size()) + k;
+      }
     }
     return best_entry;
   }

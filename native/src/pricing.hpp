@@ -27,19 +27,35 @@ namespace di {
 // Every source lists `fixed` candidates (its cheapest targets, chosen by the first pricing
 // pass) and then `dynamic` ones (its least reduced costs at the last pass that rewrote
 // them), each with its cost cached. Source i's entries are [i * per_source, (i+1) * per_source).
+// Then its tied arcs (see PricingPass::keep_ties): arcs off the tree whose reduced cost was
+// zero, to rounding, at the last pass, up to kMaxTies a source, entries first(sources) + k
+// for k in [tie_begin[i], tie_begin[i + 1]) (no ties kept: tie_begin is empty).
 struct Shortlist {
+  // 16: CauchyDensity 256² took 23 rounds with none kept, 10 with 8, 9 with 16, 8 with 32
+  // (the same seconds as 16 there, and twice the memory at worst: 12 B a tie).
+  static constexpr int32_t kMaxTies = 16;
   int32_t sources = 0, fixed = 0, dynamic = 0, per_source = 0;
   std::vector<int32_t> target;
   std::vector<double> cost;
+  std::vector<int32_t> tie_begin, tie_target;
+  std::vector<double> tie_cost;
 
   bool empty() const { return target.empty(); }
   size_t first(int32_t i) const { return static_cast<size_t>(i) * per_source; }
   size_t first_dynamic(int32_t i) const { return first(i) + static_cast<size_t>(fixed); }
-  int32_t source_of(int64_t entry) const { return static_cast<int32_t>(entry / per_source); }
+  bool is_tie(int64_t entry) const { return static_cast<size_t>(entry) >= target.size(); }
+  int32_t source_of(int64_t entry) const {
+    if (!is_tie(entry)) return static_cast<int32_t>(entry / per_source);
+    const int32_t k = static_cast<int32_t>(entry - static_cast<int64_t>(target.size()));
+    return static_cast<int32_t>(std::upper_bound(tie_begin.begin(), tie_begin.end(), k) - tie_begin.begin()) - 1;
+  }
+  int32_t target_of(int64_t entry) const { return is_tie(entry) ? tie_target[entry - target.size()] : target[entry]; }
+  double cost_of(int64_t entry) const { return is_tie(entry) ? tie_cost[entry - target.size()] : cost[entry]; }
   void allocate(int32_t n, int32_t fixed_count, int32_t dynamic_count) {
     sources = n, fixed = fixed_count, dynamic = dynamic_count, per_source = fixed + dynamic;
     target.assign(first(n), 0);
     cost.assign(first(n), 0.0);
+    tie_begin.clear(), tie_target.clear(), tie_cost.clear();
   }
 };
 

@@ -223,6 +223,7 @@ class PricingPass {
     const bool from_targets = skip_moved && settle_unmoved_sources();
     std::atomic<bool> cancelled{false};
     std::vector<std::vector<int32_t>> bad_sources(threads_ + 1);
+    std::vector<std::vector<TieArc>> ties(threads_);
     parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
       TopK by_reduced(dynamic), found(1);
       NodeStack stack;
@@ -235,13 +236,71 @@ class PricingPass {
         const uint32_t settled_here = skip_moved ? settle_group(g, ge, from_targets, stack) : 0u;
         for (int32_t i = g; i < ge; ++i) {
           if (((settled_here >> (i - g)) & 1u) || (from_targets && settled_[i])) continue;
-          price_source(i, skip_moved, by_reduced, found, stack, bad_sources[t]);
+          price_source(i, skip_moved, by_reduced, found, stack, bad_sources[t], ties[t]);
         }
       }
     });
     if (cancelled) return -1;
     if (from_targets && !search_settled(bad_sources.back())) return -1;
+    keep_ties(ties);
     return count_violators(bad_sources);
+  }
+
+  // The tied arcs beside the lists (Shortlist::tie_begin): on lattices the dual is
+  // degenerate (CauchyDensity 256²: ~102k arcs off the tree at reduced cost 0 at a pass, 1.56
+  // a source), a tail pivot shifts a subtree's potentials by one cost quantum, and the ties
+  // across its boundary become violations that no list holds, so each round used to end in
+  // a pass that found a few of them (19-23 rounds at that fine level, 66 for LogGRF 512²).
+  // Almost every violating arc of those passes had been tied at the pass before. A pass
+  // keeps, per source, the ties it met in its least search and those of the last pass that
+  // are still tied (what it skipped moved with the source, so its ties there still hold),
+  // up to kMaxTies.
+  struct TieArc {
+    int32_t i, j;
+    double c;
+  };
+  // Tied to rounding: a key within this much of the source's potential, far below a
+  // lattice's cost quantum (~1e-4 of the potentials there).
+  double tie_slack(int32_t i) const { return 1e-9 * (magnitude_[i] + std::fabs(pi_[i])); }
+  void keep_ties(const std::vector<std::vector<TieArc>>& met) {
+    Shortlist& list = *list_;
+    // The arcs met, by source (each source's come from one thread, in the order met).
+    std::vector<int32_t> met_begin(ns_ + 1, 0);
+    for (const auto& part : met)
+      for (const TieArc& t : part) ++met_begin[t.i + 1];
+    for (int32_t i = 0; i < ns_; ++i) met_begin[i + 1] += met_begin[i];
+    std::vector<TieArc> by_source(static_cast<size_t>(met_begin[ns_]));
+    {
+      std::vector<int32_t> at(met_begin.begin(), met_begin.end() - 1);
+      for (const auto& part : met)
+        for (const TieArc& t : part) by_source[at[t.i]++] = t;
+    }
+    const bool had = !list.tie_begin.empty();
+    std::vector<int32_t> begin(ns_ + 1), target;
+    std::vector<double> cost;
+    target.reserve(by_source.size() + (had ? list.tie_target.size() : 0));
+    cost.reserve(target.capacity());
+    for (int32_t i = 0; i < ns_; ++i) {
+      const size_t start = target.size();
+      begin[i] = static_cast<int32_t>(start);
+      auto keep = [&](int32_t j, double c) {
+        if (target.size() - start >= static_cast<size_t>(Shortlist::kMaxTies)) return;
+        if (parent_[i] == ns_ + j || parent_[ns_ + j] == i) return;  // a tree arc
+        for (size_t q = start; q < target.size(); ++q)
+          if (target[q] == j) return;
+        target.push_back(j), cost.push_back(c);
+      };
+      const double slack = tie_slack(i);
+      if (had)
+        for (int32_t k = list.tie_begin[i]; k < list.tie_begin[i + 1]; ++k) {
+          const int32_t j = list.tie_target[k];
+          const double c = list.tie_cost[k];
+          if (c + pi_[ns_ + j] - pi_[i] <= slack) keep(j, c);
+        }
+      for (int32_t k = met_begin[i]; k < met_begin[i + 1]; ++k) keep(by_source[k].j, by_source[k].c);
+    }
+    begin[ns_] = static_cast<int32_t>(target.size());
+    list.tie_begin.swap(begin), list.tie_target.swap(target), list.tie_cost.swap(cost);
   }
   // What a source's search may skip: the nodes whose least rise is at least `above` (its
   // own rise since the last pass less rise_slack_), when `allowed`; then its bound carries
@@ -260,7 +319,7 @@ class PricingPass {
   // Source i's least reduced cost, skipping what moved together with it since the last
   // pass; its dynamic list is rewritten when it violates.
   void price_source(int32_t i, bool skip_moved, TopK& by_reduced, TopK& found, NodeStack& stack,
-                    std::vector<int32_t>& bad) {
+                    std::vector<int32_t>& bad, std::vector<TieArc>& ties) {
     const double* piv = pi_ + ns_;
     const double* magv = magnitude_ + ns_;
     const double* xq = c_.source_points() + static_cast<size_t>(i) * tree_->dim();
@@ -275,7 +334,8 @@ class PricingPass {
       const double c = c_(i, j);
       found.offer(c + piv[j], c, j);
     }
-    search_least(i, xq, found, stack, piv, skip_p);
+    TieSink sink{&ties, parent_, ns_, i, pu + tie_slack(i)};
+    search_least(i, xq, found, stack, piv, skip_p, kNoCeiling, &sink);
     int32_t violator = -1;
     double violator_cost = 0.0;
     for (int q = 0; q < found.size && violator < 0; ++q) {
@@ -517,8 +577,21 @@ class PricingPass {
   // With `skip_above` (the source's own rise since the last pass less rise_slack_, given
   // when its carried bound allows: see settle_err_), nodes whose targets all rose at least
   // that much are skipped too; with `ceiling`, nodes whose bound reaches it.
+  // With `ties` (height: the target potentials), the arcs met in its leaves that are tied
+  // with the source's potential go there too.
+  struct TieSink {
+    std::vector<TieArc>* out;
+    const int32_t* parent;  // the tree's: its arcs are not kept
+    int32_t ns, i;
+    double most;  // the largest key that ties with the source's potential
+    int32_t met = 0;
+    void offer(int32_t j, double c) {
+      if (met >= Shortlist::kMaxTies || parent[i] == ns + j || parent[ns + j] == i) return;
+      out->push_back({i, j, c}), ++met;
+    }
+  };
   void search_least(int32_t i, const double* xq, TopK& top, NodeStack& stack, const double* height,
-                    const double* skip_above = nullptr, double ceiling = kNoCeiling) const {
+                    const double* skip_above = nullptr, double ceiling = kNoCeiling, TieSink* ties = nullptr) const {
     stack.start();
     while (!stack.empty()) {
       const auto [node, bound] = stack.pop();
@@ -527,8 +600,9 @@ class PricingPass {
       const int32_t ch = tree_->child(node);
       if (ch < 0) {
         for (int32_t j = tree_->begin(node), e = tree_->end(node); j < e; ++j) {
-          const double c = c_(i, j);
-          top.offer(c + height[j], c, j);
+          const double c = c_(i, j), key = c + height[j];
+          top.offer(key, c, j);
+          if (ties && key <= ties->most) ties->offer(j, c);
         }
         continue;
       }

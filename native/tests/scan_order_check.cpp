@@ -8,6 +8,7 @@
 // eligible source within 32 of the last pivot's entering source, then of its leaving
 // source, before that — and the search shared with a partner thread must return the same
 // arc and leave the scan at the same place.
+// Then the shortlist's entries of tied arcs: each names its source, target and cost.
 // Prints one line per case: "scan sources N stride S cycles C mismatches K".
 #include <algorithm>
 #include <cstdio>
@@ -157,7 +158,31 @@ int main() {
     bad += a / 3 != (std::abs(offset) <= 32 ? centre + offset : next);
     ++cases;
   }
+  // The tied arcs' entries follow the lists': entry first(sources) + k names tie k, whose
+  // source owns [tie_begin[i], tie_begin[i + 1]) (sources with none in between, at the ends too).
+  int64_t tie_bad = 0, tie_entries = 0;
+  for (int32_t n : {1, 7, 300}) {
+    di::Shortlist list;
+    list.allocate(n, 2, 3);
+    list.tie_begin.assign(1, 0);
+    for (int32_t i = 0; i < n; ++i) {
+      const int32_t count = std::uniform_int_distribution<int32_t>(0, 3)(rng) == 0 ? 2 : 0;
+      for (int32_t q = 0; q < count; ++q) list.tie_target.push_back(i * 10 + q), list.tie_cost.push_back(i + 0.5 * q);
+      list.tie_begin.push_back(static_cast<int32_t>(list.tie_target.size()));
+    }
+    for (int32_t i = 0; i < n; ++i) {
+      for (int32_t q = 0; q < list.per_source; ++q) tie_bad += list.is_tie(list.first(i) + q) || list.source_of(list.first(i) + q) != i;
+      for (int32_t k = list.tie_begin[i]; k < list.tie_begin[i + 1]; ++k, ++tie_entries) {
+        const int64_t entry = static_cast<int64_t>(list.first(n)) + k;
+        tie_bad += !list.is_tie(entry) || list.source_of(entry) != i || list.target_of(entry) != list.tie_target[k] ||
+                   list.cost_of(entry) != list.tie_cost[k];
+      }
+    }
+    list.allocate(n, 2, 3);
+    tie_bad += !list.tie_begin.empty();  // a new list keeps no ties of the old
+  }
+  std::printf("tie entries %lld mismatches %lld\n", (long long)tie_entries, (long long)tie_bad);
   std::printf("search cases %lld scattered searches %lld mismatches %lld\n", (long long)cases, (long long)scattered,
               (long long)bad);
-  return total_bad + bad == 0 ? 0 : 1;
+  return total_bad + bad + tie_bad == 0 ? 0 : 1;
 }
