@@ -259,6 +259,9 @@ class PricingPass {
     int32_t i, j;
     double c;
   };
+  static bool is_tree_arc(const int32_t* parent, int32_t ns, int32_t i, int32_t j) {
+    return parent[i] == ns + j || parent[ns + j] == i;
+  }
   // Tied to rounding: a key within this much of the source's potential, far below a
   // lattice's cost quantum (~1e-4 of the potentials there).
   double tie_slack(int32_t i) const { return 1e-9 * (magnitude_[i] + std::fabs(pi_[i])); }
@@ -285,7 +288,7 @@ class PricingPass {
       begin[i] = static_cast<int32_t>(start);
       auto keep = [&](int32_t j, double c) {
         if (target.size() - start >= static_cast<size_t>(Shortlist::kMaxTies)) return;
-        if (parent_[i] == ns_ + j || parent_[ns_ + j] == i) return;  // a tree arc
+        if (is_tree_arc(parent_, ns_, i, j)) return;
         for (size_t q = start; q < target.size(); ++q)
           if (target[q] == j) return;
         target.push_back(j), cost.push_back(c);
@@ -586,7 +589,7 @@ class PricingPass {
     double most;  // the largest key that ties with the source's potential
     int32_t met = 0;
     void offer(int32_t j, double c) {
-      if (met >= Shortlist::kMaxTies || parent[i] == ns + j || parent[ns + j] == i) return;
+      if (met >= Shortlist::kMaxTies || is_tree_arc(parent, ns, i, j)) return;
       out->push_back({i, j, c}), ++met;
     }
   };
