@@ -6,8 +6,9 @@ import subprocess
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-BENCHES = ["transport.py", "dotmark.py", "interpolate.py", "render_lamps.py", "stipples_envmaps.py", "stipple_anchors.py", "quality.py",
-           "robustness.py", "moving_sky.py", "production_maps.py", "colour.py", "applications.py"]
+BENCHES = ["transport.py", "dotmark.py", "interpolate.py", "render_lamps.py", "stipples_envmaps.py",
+           "stipple_anchors.py", "quality.py", "robustness.py", "moving_sky.py", "production_maps.py", "colour.py",
+           "applications.py"]
 
 
 def main():

@@ -90,8 +90,9 @@ def measures(rho, pts):
     # Nearest-neighbour distance against the spacing the local count implies.
     dist = cKDTree(pts).query(pts, k=2)[0][:, 1]
     relative = dist / np.sqrt(BLOCK * BLOCK / count[block])
-    return {"count": int(len(pts)), "tone_slope": slope, "tone_correlation": float(np.corrcoef(count.ravel(), dark.ravel())[0, 1]),
-            "cell_mass_spread": spread, "nn_spacing_min": float(relative.min()), "nn_spacing_p1": float(np.percentile(relative, 1)),
+    return {"count": int(len(pts)), "tone_slope": slope,
+            "tone_correlation": float(np.corrcoef(count.ravel(), dark.ravel())[0, 1]), "cell_mass_spread": spread,
+            "nn_spacing_min": float(relative.min()), "nn_spacing_p1": float(np.percentile(relative, 1)),
             "nn_spacing_mean": float(relative.mean())}
 
 
