@@ -327,6 +327,31 @@ def test_a_raising_progress_callback_stops_the_solver(rng):
     assert not [t for t in threading.enumerate() if t.name == "di-transport"]
 
 
+@pytest.mark.parametrize("delay", [0.0, 0.05, 0.15])
+def test_a_cancel_while_the_first_lists_fill_stops_every_thread(rng, delay):
+    """On two threads a large solve fills its first lists beside the first round's pivots
+    (a helper thread, `FirstPassBeside`, ~0.2 s here): a cancel that reaches the solve while
+    it fills (the first polls, 50 and 100 ms in) or just after it ends the solve at once and
+    leaves no native thread running."""
+    from displacement_interpolation.core.progress import Budget
+
+    n = 100000
+    x, y = rng.random((n, 2)), rng.random((n, 2))
+    a, b = rng.random(n) + 0.1, rng.random(n) + 0.1
+    a, b = a / a.sum(), b / b.sum()
+    threads_before = len(os.listdir("/proc/self/task"))
+    token = threading.Event()
+    timer = threading.Timer(delay, token.set)
+    timer.start()
+    t0 = time.perf_counter()
+    with pytest.raises(errors.SolverCancelled):
+        # The fine problem alone (no coarse levels before it): ~0.3 s of filling on two threads.
+        _native.solve(a, b, "euclidean", x, y, None, None, 2.0, 2, 0, 0.0, Budget(cancel=token))
+    assert time.perf_counter() - t0 < delay + 1.0
+    timer.join()
+    assert len(os.listdir("/proc/self/task")) == threads_before
+
+
 def test_ctrl_c_cancels_the_native_thread():
     script = textwrap.dedent("""
         import signal, sys, threading, time, numpy as np

@@ -45,6 +45,7 @@
 #include "pricing.hpp"
 #include "pricing_pass.hpp"
 #include "solver_support.hpp"
+#include "threads.hpp"
 #include "warm_start.hpp"
 
 namespace di {
@@ -75,6 +76,12 @@ class TransportSimplex {
     // Any M above the largest cost drives the artificial flow out (a root path i->root->j
     // can always be replaced by the arc i->j); a small M keeps the potentials accurate.
     artificial_cost_ = 2.0 * largest;
+    // Large problems fill the first lists beside the start and the first round
+    // (FirstPassBeside): from here, while the starting tree is built.
+    if (threads_ > 1 && ns_ >= kPartnerMinSources && pass_.first_pass_by_tree()) {
+      pass_.begin_first_pass(list_);
+      first_pass_.reset(new FirstPassBeside<PricingPass<Cost>>(pass_, ns_, threads_ - 1));
+    }
     const int32_t nodes = root_ + 1;
     pi_.assign(nodes, 0.0);
     magnitude_.assign(nodes, 0.0);
@@ -92,14 +99,17 @@ class TransportSimplex {
   // violating pair.
   Status run() {
     start_ = std::chrono::steady_clock::now();
-    struct EndPartner {  // no partner spins on after run() returns, however it returns
-      std::unique_ptr<ScanPartner<TransportSimplex>>& partner;
-      ~EndPartner() { partner.reset(); }
-    } end_partner{partner_};
+    struct EndHelpers {  // no partner or filler runs on after run() returns, however it returns
+      TransportSimplex& s;
+      ~EndHelpers() { s.partner_.reset(), s.first_pass_.reset(); }
+    } end_helpers{*this};
     for (;;) {
       if (ctl_) ctl_->phase.store(rounds_ == 0 ? 1 : 3);
-      if (rounds_ > 0) recompute_potentials();
-      const int64_t violating = pass_.run(list_, {pi_.data(), magnitude_.data(), parent_.data()});
+      int64_t violating = ns_;  // the first lists being filled beside: every source counts
+      if (!first_pass_) {
+        if (rounds_ > 0) recompute_potentials();
+        violating = pass_.run(list_, {pi_.data(), magnitude_.data(), parent_.data()});
+      }
       ++rounds_;
       if (ctl_) ctl_->rounds.store(rounds_), ctl_->violations.store(violating);
       if (violating < 0) return CANCELLED;
@@ -107,13 +117,7 @@ class TransportSimplex {
       if (out_of_time()) return TIME_LIMIT;
       if (ctl_) ctl_->phase.store(2);
       blocks_.start_round(list_);
-      // Large problems share each search with a second thread.
-      if (threads_ > 1 && ns_ >= kPartnerMinSources) {
-        try {
-          partner_.reset(new ScanPartner<TransportSimplex>(*this));
-        } catch (const std::system_error&) {  // no thread to be had: the searches go on alone
-        }
-      }
+      if (!first_pass_) start_partner();
       for (int64_t entry; (entry = find_entering_arc()) >= 0;) {
         pivot(list_.source_of(entry), list_.target_of(entry), list_.cost_of(entry));
         ++iterations_;
@@ -127,6 +131,11 @@ class TransportSimplex {
         }
       }
       partner_.reset();
+      if (first_pass_) {
+        const bool cancelled = first_pass_->cancelled();
+        first_pass_.reset();
+        if (cancelled) return CANCELLED;
+      }
     }
     recompute_potentials();
     if (ctl_) ctl_->iterations.store(iterations_), ctl_->phase.store(4);
@@ -185,6 +194,7 @@ class TransportSimplex {
   static constexpr int32_t kPartnerMinSources = 4096;
   static constexpr int32_t kAloneSources = 4;
   std::unique_ptr<ScanPartner<TransportSimplex>> partner_;
+  std::unique_ptr<FirstPassBeside<PricingPass<Cost>>> first_pass_;  // the first round's, while it fills
   BlockedEulerTour tour_;
 
   bool out_of_time() const {
@@ -236,10 +246,28 @@ class TransportSimplex {
     else tour_.build(parent_, root_, exact);
   }
 
+  // Large problems share each search with a second thread.
+  void start_partner() {
+    if (threads_ <= 1 || ns_ < kPartnerMinSources) return;
+    try {
+      partner_.reset(new ScanPartner<TransportSimplex>(*this));
+    } catch (const std::system_error&) {  // no thread to be had: the searches go on alone
+    }
+  }
+
   // ---- A pivot: find the entering arc, the join, the leaving arc; change the flow; update
   // the tree and its potentials. ----
 
   int64_t find_entering_arc() {
+    if (first_pass_) {
+      // Until every first list is filled, a search prices a source once its list is.
+      if (!first_pass_->finished())
+        return blocks_.find_entering_arc(
+            list_, [this](int32_t i) { return first_pass_->ready(i) ? best_in_list_of(i) : -1; });
+      if (first_pass_->cancelled()) return -1;
+      first_pass_.reset();
+      start_partner();
+    }
     auto best_in_list = [this](int32_t i) { return best_in_list_of(i); };
     // A search that prices more than a few sources is shared with the partner (the same
     // arc either way).
@@ -415,6 +443,10 @@ void build_height_tree(KdTree& tree, std::vector<double>& h, const Cost& cost, c
   tree.set_heights(h.data(), ordered.data());
 }
 
+// Both k-d trees are built at once on two threads from this many points a side (below it a
+// thread costs about what it saves).
+constexpr int32_t kTreesApartFrom = 4096;
+
 // Solve the transportation problem for one cost. Masses must be non-negative and finite
 // with matching totals (checked by the caller). Zero-mass nodes are left out of the
 // simplex and get duals that keep the certificate valid over all pairs.
@@ -453,8 +485,13 @@ Result solve_transport(MakeCost make_cost, int32_t n, int32_t m, const double* a
       // directly, and the sources in their own tree order, so that consecutive sources
       // (one thread's rows) search neighbouring parts of the tree.
       const Cost first = make_cost(src_keep, tgt_keep);
-      source_tree.build(first.source_points(), static_cast<int32_t>(src_keep.size()), first.embed_dim());
-      tree.build(first.target_points(), static_cast<int32_t>(tgt_keep.size()), first.embed_dim());
+      const auto ns = static_cast<int32_t>(src_keep.size()), mt = static_cast<int32_t>(tgt_keep.size());
+      auto build = [&](int t) {
+        if (t == 0) source_tree.build(first.source_points(), ns, first.embed_dim());
+        else tree.build(first.target_points(), mt, first.embed_dim());
+      };
+      if (resolve_threads(opt.threads) > 1 && std::min(ns, mt) >= kTreesApartFrom) on_threads(2, build);
+      else build(0), build(1);
       reorder(src_keep, supply, source_tree.order());
       reorder(tgt_keep, demand, tree.order());
       use_tree = true;

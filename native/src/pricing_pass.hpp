@@ -18,6 +18,9 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
+#include <system_error>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -70,6 +73,42 @@ class PricingPass {
   int dynamic_count() const {
     const int64_t wanted = std::max<int64_t>(6, 6 * static_cast<int64_t>(mt_) / std::max(1, ns_));
     return std::max(1, static_cast<int>(std::min<int64_t>({wanted, 32, mt_})));
+  }
+
+  // The first pass of the k-d search fills each list by the guide alone, not by the tree,
+  // so it can run beside the first round's pivots (see FirstPassBeside): true when this
+  // pass's next run would be such a first pass.
+  bool first_pass_by_tree() const {
+    if constexpr (Cost::kPrunable) return tree_ != nullptr && (list_ == nullptr || list_->empty());
+    return false;
+  }
+  // Allocates `list` and sets the guide's heights in the tree; then fill_first_rows fills
+  // it, a block of kRowBlock sources at a time, on any thread and in any order.
+  void begin_first_pass(Shortlist& list) {
+    list_ = &list;
+    list.allocate(ns_, fixed_count(), dynamic_count());
+    if constexpr (Cost::kPrunable) {
+      if (guide_.empty()) guide_.assign(mt_, 0.0);
+      set_tree_heights(guide_.data());
+    }
+  }
+  // The lists of sources [lo, hi), which start a kRowBlock (each search but the block's
+  // first starts from a ceiling set by the list before it, so a block's lists are the same
+  // whoever fills it); false when the solve was cancelled.
+  bool fill_first_rows(int32_t lo, int32_t hi, TopK& by_guide, NodeStack& stack) const {
+    if (ctl_ && ctl_->cancel.load()) return false;
+    if constexpr (Cost::kPrunable) {
+      const int k = list_->per_source;
+      const double* h = guide_.data();
+      for (int32_t i = lo; i < hi; ++i) {
+        by_guide.clear();
+        search_least(i, c_.source_points() + static_cast<size_t>(i) * tree_->dim(), by_guide, stack, h, nullptr,
+                     i != lo && k <= mt_ ? ceiling_from(i, &list_->target[static_cast<size_t>(i - 1) * k], k, h)
+                                         : kNoCeiling);
+        by_guide.write(&list_->target[static_cast<size_t>(i) * k], &list_->cost[static_cast<size_t>(i) * k]);
+      }
+    }
+    return true;
   }
 
  private:
@@ -175,29 +214,19 @@ class PricingPass {
   // second search per source (1.05-1.24x slower solves on DOTmark-style 256² pairs, 100k
   // random points and 20k on the sphere). Every later pass is a least-only one.
   int64_t refresh_by_tree() {
-    const int fixed = fixed_count(), dynamic = dynamic_count(), k = fixed + dynamic;
-    const bool first = allocate_shortlist();
+    const int dynamic = dynamic_count();
     const double* piv = pi_ + ns_;
-    if (first) {
+    if (list_->empty()) {
+      begin_first_pass(*list_);
       std::atomic<bool> cancelled{false};
-      std::vector<double> zeros;
-      if (guide_.empty()) zeros.assign(mt_, 0.0);
-      const double* h = guide_.empty() ? zeros.data() : guide_.data();
-      set_tree_heights(h);
-      parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int t) {
-        TopK by_guide(k);
+      parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int) {
+        TopK by_guide(list_->per_source);
         NodeStack stack;
-        for (int32_t i = lo; i < hi; ++i) {
-          if (((i - lo) & 127) == 0 && ctl_ && ctl_->cancel.load()) {
+        for (int32_t b = lo; b < hi; b += kRowBlock)
+          if (!fill_first_rows(b, std::min(hi, b + kRowBlock), by_guide, stack)) {
             cancelled = true;
             return;
           }
-          by_guide.clear();
-          search_least(i, c_.source_points() + static_cast<size_t>(i) * tree_->dim(), by_guide, stack, h, nullptr,
-                       i % kRowBlock != 0 && k <= mt_ ? ceiling_from(i, &list_->target[static_cast<size_t>(i - 1) * k], k, h)
-                                          : kNoCeiling);
-          by_guide.write(&list_->target[static_cast<size_t>(i) * k], &list_->cost[static_cast<size_t>(i) * k]);
-        }
       });
       if (cancelled) return -1;
       return ns_;  // not priced: every source counts as violating
@@ -675,6 +704,80 @@ class PricingPass {
     }
     list_->target[at + dynamic - 1] = j;
     list_->cost[at + dynamic - 1] = c;
+  }
+};
+
+// The first pass beside the first round. A first pass lists each source's targets by the
+// guide alone (PricingPass::fill_first_rows), not by the tree, so the first round need not
+// wait for all of it: helper threads fill the lists a block of kRowBlock sources at a time,
+// in source order, while the round pivots, and a search that reaches a source whose block is
+// not filled yet fills the next blocks itself until it is (or waits for the one a helper
+// holds). A block's lists are the same whoever fills it, so the pivots are those of the pass
+// run first, to the bit. What it saves is the filling the helper does while the other thread
+// pivots: the round's first searches are a few sources long, so the pivoting thread catches
+// up and fills ~30 % of the blocks itself (DOTmark-style 256²: ~20 % of a first pass's
+// one-thread time saved against splitting it over two threads; docs/solver.md).
+template <class Pass>
+class FirstPassBeside {
+ public:
+  FirstPassBeside(const Pass& pass, int32_t sources, int helpers)
+      : pass_(pass), blocks_((sources + kRowBlock - 1) / kRowBlock), sources_(sources), done_(blocks_) {
+    for (auto& d : done_) d.store(0, std::memory_order_relaxed);
+    const int k = pass.fixed_count() + pass.dynamic_count();
+    for (int t = 0; t <= helpers; ++t) slots_.push_back(std::make_unique<Slot>(k));
+    try {
+      for (int t = 0; t < helpers; ++t) threads_.emplace_back([this, t] { help(t); });
+    } catch (const std::system_error&) {  // fewer helpers, or none: the searches fill what is left
+    }
+  }
+  FirstPassBeside(const FirstPassBeside&) = delete;
+  FirstPassBeside& operator=(const FirstPassBeside&) = delete;
+  ~FirstPassBeside() {
+    stop_.store(true, std::memory_order_relaxed);
+    for (auto& th : threads_) th.join();
+  }
+
+  // Source i's list is filled (the caller's thread only; it fills blocks while it waits).
+  // False once the solve was cancelled: the lists may then be partly empty.
+  bool ready(int32_t i) {
+    const int32_t b = i / kRowBlock;
+    while (!done_[b].load(std::memory_order_acquire))
+      if (!claim(slots_.size() - 1)) DI_SPIN_PAUSE();  // every block is taken: a helper has it
+    return !cancelled_.load(std::memory_order_relaxed);
+  }
+  bool finished() const { return filled_.load(std::memory_order_acquire) == blocks_; }
+  bool cancelled() const { return cancelled_.load(std::memory_order_relaxed); }
+
+ private:
+  struct Slot {  // one filling thread's scratch
+    explicit Slot(int k) : top(k) {}
+    TopK top;
+    NodeStack stack;
+  };
+  const Pass& pass_;
+  const int32_t blocks_, sources_;
+  std::vector<std::atomic<uint8_t>> done_;  // per block: its lists are written
+  std::vector<std::unique_ptr<Slot>> slots_;  // the helpers', then the caller's
+  std::vector<std::thread> threads_;
+  std::atomic<int32_t> next_{0}, filled_{0};  // the next block to take; blocks written
+  std::atomic<bool> stop_{false}, cancelled_{false};
+
+  // Takes the next block and fills it; false when every block was taken (then next_ is
+  // left alone, so however long a search waits it cannot run past blocks_ + threads).
+  bool claim(size_t slot) {
+    if (next_.load(std::memory_order_relaxed) >= blocks_) return false;
+    const int32_t b = next_.fetch_add(1, std::memory_order_relaxed);
+    if (b >= blocks_) return false;
+    const int32_t lo = b * kRowBlock, hi = std::min(sources_, lo + kRowBlock);
+    if (cancelled_.load(std::memory_order_relaxed) || !pass_.fill_first_rows(lo, hi, slots_[slot]->top, slots_[slot]->stack))
+      cancelled_.store(true, std::memory_order_relaxed);
+    done_[b].store(1, std::memory_order_release);
+    filled_.fetch_add(1, std::memory_order_acq_rel);
+    return true;
+  }
+  void help(int t) {
+    while (!stop_.load(std::memory_order_relaxed) && claim(static_cast<size_t>(t))) {
+    }
   }
 };
 
