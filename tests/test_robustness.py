@@ -349,6 +349,11 @@ def test_a_cancel_while_the_first_lists_fill_stops_every_thread(rng, delay):
         _native.solve(a, b, "euclidean", x, y, None, None, 2.0, 2, 0, 0.0, Budget(cancel=token))
     assert time.perf_counter() - t0 < delay + 1.0
     timer.join()
+    # Python's join returns a moment before its thread's task is gone (longer under ASan);
+    # a native thread left running would stay.
+    deadline = time.perf_counter() + 5.0
+    while len(os.listdir("/proc/self/task")) > threads_before and time.perf_counter() < deadline:
+        time.sleep(0.01)
     assert len(os.listdir("/proc/self/task")) == threads_before
 
 
