@@ -32,6 +32,9 @@
 
 namespace di {
 
+template <class Pass>
+class FirstPassBeside;
+
 template <class Cost>
 class PricingPass {
  public:
@@ -218,17 +221,9 @@ class PricingPass {
     const double* piv = pi_ + ns_;
     if (list_->empty()) {
       begin_first_pass(*list_);
-      std::atomic<bool> cancelled{false};
-      parallel_rows(ns_, threads_, [&](int32_t lo, int32_t hi, int) {
-        TopK by_guide(list_->per_source);
-        NodeStack stack;
-        for (int32_t b = lo; b < hi; b += kRowBlock)
-          if (!fill_first_rows(b, std::min(hi, b + kRowBlock), by_guide, stack)) {
-            cancelled = true;
-            return;
-          }
-      });
-      if (cancelled) return -1;
+      // No round to run beside: every thread fills (tiny problems on this one alone).
+      FirstPassBeside<PricingPass> fill(*this, ns_, ns_ < 256 ? 0 : threads_ - 1);
+      if (!fill.finish()) return -1;
       return ns_;  // not priced: every source counts as violating
     }
     set_tree_heights(piv);
@@ -594,7 +589,7 @@ class PricingPass {
   // such a bound: CauchyDensity 256²'s fine first pass 0.30 -> 0.20 s. Ties at the bound
   // stay in (the ceiling is the next double up), but which of several tied targets a list
   // keeps can change. The first source of each kRowBlock starts without one, so that the
-  // lists do not depend on how parallel_rows shared the sources out; and so does every
+  // lists do not depend on which thread filled which block; and so does every
   // source when there are fewer than k targets (a list then repeats its least).
   double ceiling_from(int32_t i, const int32_t* targets, int k, const double* height) const {
     double most = -std::numeric_limits<double>::infinity();
@@ -707,7 +702,7 @@ class PricingPass {
   }
 };
 
-// The first pass beside the first round. A first pass lists each source's targets by the
+// The first pass, beside the first round or (finish) on its own. A first pass lists each source's targets by the
 // guide alone (PricingPass::fill_first_rows), not by the tree, so the first round need not
 // wait for all of it: helper threads fill the lists a block of kRowBlock sources at a time,
 // in source order, while the round pivots, and a search that reaches a source whose block is
@@ -746,6 +741,14 @@ class FirstPassBeside {
     return !cancelled_.load(std::memory_order_relaxed);
   }
   bool finished() const { return filled_.load(std::memory_order_acquire) == blocks_; }
+  // Fills blocks on the caller's thread until every one is filled (the pass on its own);
+  // false when the solve was cancelled.
+  bool finish() {
+    while (claim(slots_.size() - 1)) {
+    }
+    while (!finished()) DI_SPIN_PAUSE();
+    return !cancelled();
+  }
   bool cancelled() const { return cancelled_.load(std::memory_order_relaxed); }
 
  private:
