@@ -14,7 +14,7 @@ _c_double_p = ctypes.POINTER(ctypes.c_double)
 _c_int32_p = ctypes.POINTER(ctypes.c_int32)
 _c_int64_p = ctypes.POINTER(ctypes.c_int64)
 
-ABI_VERSION = 9
+ABI_VERSION = 10
 METRIC_CODES = {"dense": 0, "euclidean": 1, "sphere": 2, "torus": 3}
 STATUS_NAMES = {0: "optimal", 1: "iteration_limit", 2: "time_limit", 3: "cancelled",
                 -1: "input_error", -2: "out_of_memory", -3: "internal_error"}
@@ -117,7 +117,7 @@ def load_library(path):
     lib.di_solve.restype = ctypes.c_int32
     lib.di_gaussian_sum.argtypes = [ctypes.POINTER(_GaussRequest), _c_double_p, ctypes.c_char_p, ctypes.c_int32]
     lib.di_gaussian_sum.restype = ctypes.c_int32
-    lib.di_kd_cells.argtypes = [_c_double_p, ctypes.c_int64, ctypes.c_int32, ctypes.c_int32, _c_int64_p,
+    lib.di_kd_cells.argtypes = [_c_double_p, ctypes.c_int64, ctypes.c_int32, ctypes.c_int32, ctypes.c_int64, _c_int64_p,
                                 ctypes.c_char_p, ctypes.c_int32]
     lib.di_kd_cells.restype = ctypes.c_int32
     lib.di_north_west.argtypes = [ctypes.c_int64, _c_int64_p, _c_double_p, _c_double_p, ctypes.c_int64, _c_int64_p,
@@ -293,15 +293,16 @@ def gaussian_sum(centers, sigma, weight, query, cutoff, metric, threads=0):
     return out[:, 0] if weight.ndim == 1 else out
 
 
-def kd_cells(points, rounds):
+def kd_cells(points, rounds, max_cell):
     """Cell labels (int64, one per point) of `rounds` median splits along the widest extent
-    (see di_kd_cells), for (count, dim) float64 points."""
+    of every cell of more than `max_cell` points (see di_kd_cells), for (count, dim) float64
+    points."""
     lib = library()
     points = np.ascontiguousarray(points, np.float64)
     labels = np.empty(points.shape[0], np.int64)
     err = ctypes.create_string_buffer(512)
     code = lib.di_kd_cells(_ptr(points, ctypes.c_double), points.shape[0], points.shape[1], int(rounds),
-                           _ptr(labels, ctypes.c_int64), err, len(err))
+                           int(max_cell), _ptr(labels, ctypes.c_int64), err, len(err))
     raise_for_status(code, err.value.decode("utf-8", "replace"), "k-d cells")
     return labels
 

@@ -205,9 +205,11 @@ CLUSTER_SIZE_EQUAL_MASSES = 4
 
 
 def kd_clusters(pts, size=CLUSTER_SIZE):
-    """Labels grouping points into k-d tree cells of size/2..size points (median splits)."""
+    """Labels grouping points into k-d tree cells of about `size` points (median splits
+    moved off ties, cells of at most `size` left whole; see di_kd_cells): size/2..size
+    points where no coordinates tie, boxes of whole rows on a lattice."""
     n = pts.shape[0]
-    return _native.kd_cells(pts, max(0, int(np.ceil(np.log2(n / size)))) if n else 0)
+    return _native.kd_cells(pts, max(0, int(np.ceil(np.log2(n / size)))) if n else 0, size)
 
 
 def _principal_axes(cell, pts, weight, cells):
@@ -264,7 +266,7 @@ def _multiscale_start(prob, budget, opts):
     """The start of a large solve from the optimum of a clustered copy of the problem.
 
     A side with at least ``MULTISCALE_MIN`` points with mass is grouped into k-d cells of
-    1-2 points (a smaller side keeps its points); the cells' transport problem is solved
+    about two points (a smaller side keeps its points); the cells' transport problem is solved
     exactly (itself multiscale when large). Its plan, refined to the points (``_refine``),
     is the warm-start basis of the fine solve; minus its target duals, extrapolated to first
     order for |x-y|^2 (grad v(y) = 2 (y - T^-1(y))), choose each source's first candidate
@@ -577,7 +579,7 @@ def solve(a, b, x=None, y=None, *, metric="sqeuclidean", p=2, periods=None, cost
         (0: 1e-14); for experiments.
     multiscale : bool
         For point problems with at least ``MULTISCALE_MIN`` points on a side, first solve
-        the problem between k-d cells of 1-2 points of that side; its plan refined to the
+        the problem between k-d cells of about two points of that side; its plan refined to the
         points is the starting basis and its duals choose the first candidate arcs (same
         optimum).
     warm : (source, target, mass) arrays, optional

@@ -143,8 +143,8 @@ def test_di_gaussian_sum_refuses_what_it_cannot_use(call):
 
 @settings(max_examples=FUZZ_EXAMPLES)
 @given(st.integers(0, 2**31 - 1), st.integers(-1, 50), st.sampled_from([1, 2, 3, 0, 5000]), st.integers(-1, 70),
-       st.booleans(), st.sampled_from([None, np.nan, np.inf]))
-def test_di_kd_cells_refuses_what_it_cannot_use(seed, count, dim, rounds, null_labels, spoil):
+       st.integers(-1, 5), st.booleans(), st.sampled_from([None, np.nan, np.inf]))
+def test_di_kd_cells_refuses_what_it_cannot_use(seed, count, dim, rounds, max_cell, null_labels, spoil):
     rng = np.random.default_rng(seed)
     d = max(min(dim, 3), 1)
     pts = rng.random(max(count, 0) * d)
@@ -153,7 +153,8 @@ def test_di_kd_cells_refuses_what_it_cannot_use(seed, count, dim, rounds, null_l
     labels = np.full(max(count, 0), -7, np.int64)
     err = ctypes.create_string_buffer(256)
     # pts holds min(dim, 3) coordinates a point: a dimension of 5000 must be refused unread.
-    code = LIB.di_kd_cells(ptr(pts, DOUBLE), count, dim, rounds, None if null_labels else ptr(labels, INT64), err, 256)
+    code = LIB.di_kd_cells(ptr(pts, DOUBLE), count, dim, rounds, max_cell, None if null_labels else ptr(labels, INT64),
+                           err, 256)
     assert code in (0, -1, -2, -3)
     if code == 0 and count > 0:
         assert labels.min() >= 0 and labels.max() < max(count, 1)

@@ -124,8 +124,10 @@ def test_multiscale_start_is_used_and_cuts_pivots(rng):
 
 
 def _median_split_cells(pts, size):
-    """The multiscale cells by the rule, in numpy (the oracle): every round, each cell is
-    ordered stably along its widest extent and split, its lower half floor(count / 2)."""
+    """The multiscale cells by the rule, in numpy (the oracle): every round, each cell of
+    more than `size` points is ordered stably along its widest extent and split at
+    floor(count / 2), moved to the nearest boundary between different values there (the
+    lower when both are as near), unless the whole cell has the median's value."""
     n = pts.shape[0]
     order, group = np.arange(n), np.zeros(n, np.intp)
     for _ in range(max(0, int(np.ceil(np.log2(n / size))))):
@@ -134,8 +136,16 @@ def _median_split_cells(pts, size):
         sizes = np.diff(np.r_[starts, n])
         cell = np.repeat(np.arange(starts.size), sizes)
         widest = np.argmax(np.maximum.reduceat(pos, starts, axis=0) - np.minimum.reduceat(pos, starts, axis=0), axis=1)
-        order = order[np.lexsort((pos[np.arange(n), widest[cell]], cell))]
-        group = 2 * cell + (np.arange(n) - np.repeat(starts, sizes) >= np.repeat(sizes // 2, sizes))
+        by = np.lexsort((pos[np.arange(n), widest[cell]], cell))
+        order, key = order[by], pos[by, widest[cell]]
+        half = sizes // 2
+        at = key[starts + half]
+        below = np.add.reduceat((key < at[cell]).astype(np.intp), starts)
+        upto = np.add.reduceat((key <= at[cell]).astype(np.intp), starts)
+        lower = (below > 0) & ((half - below <= upto - half) | (upto == sizes))
+        cut = np.where((below == 0) & (upto == sizes), half, np.where(lower, below, upto))
+        cut[sizes <= size] = 0  # left whole
+        group = 2 * cell + (np.arange(n) - np.repeat(starts, sizes) >= np.repeat(cut, sizes))
     labels = np.empty(n, np.intp)
     labels[order] = np.unique(group, return_inverse=True)[1]
     return labels
@@ -206,8 +216,9 @@ def test_north_west_rule_in_cells_matches_the_fraction_form(ties, rng):
 @pytest.mark.parametrize("kind", ["random", "lattice", "coincident", "3d", "3d lattice"])
 def test_kd_cells_follow_the_median_split_rule(kind, rng):
     """The native cells of a multiscale level equal the rule's, tie handling included (a
-    lattice ties whole rows; a 3-D lattice ties points on two coordinates at once), and
-    their sizes differ by at most one."""
+    lattice ties whole rows; a 3-D lattice ties points on two coordinates at once). Points
+    without ties get cells of size/2 to size points; a lattice whose sides are no power of
+    two, cells of whole rows: each a box of the lattice."""
     if kind == "random":
         pts = rng.random((3001, 2))
     elif kind == "lattice":
@@ -222,7 +233,13 @@ def test_kd_cells_follow_the_median_split_rule(kind, rng):
         labels = tr.kd_clusters(pts, size)
         assert np.array_equal(labels, _median_split_cells(pts, size))
         counts = np.bincount(labels)
-        assert counts.min() >= 1 and counts.max() <= size and counts.max() - counts.min() <= 1
+        assert counts.min() >= 1
+        if kind in ("random", "3d"):
+            assert size // 2 <= counts.min() and counts.max() <= size
+        if "lattice" in kind:
+            values = [np.unique(np.stack([labels, pts[:, d]], 1), axis=0)[:, 0].astype(np.intp) for d in range(pts.shape[1])]
+            box = np.prod([np.bincount(v, minlength=counts.size) for v in values], axis=0)
+            assert np.array_equal(box, counts)
 
 
 def test_warm_start_from_the_optimum_needs_no_pivot_and_any_support_is_safe(rng):

@@ -15,7 +15,7 @@
 
 #include "capi.h"
 
-int32_t di_abi_version() { return 9; }
+int32_t di_abi_version() { return 10; }
 
 void* di_control_new() { return new (std::nothrow) di::Control(); }
 void di_control_free(void* c) { delete static_cast<di::Control*>(c); }
@@ -240,14 +240,14 @@ int32_t di_gaussian_sum(const di_gauss_request* rq, double* out, char* error, in
   });
 }
 
-int32_t di_kd_cells(const double* points, int64_t count, int32_t dim, int32_t rounds, int64_t* labels, char* error,
-                    int32_t error_size) {
+int32_t di_kd_cells(const double* points, int64_t count, int32_t dim, int32_t rounds, int64_t max_cell,
+                    int64_t* labels, char* error, int32_t error_size) {
   return guarded("the k-d cells", error, error_size, [&] {
-    require(count >= 0 && dim >= 1 && dim <= kMaxDim && rounds >= 0 && rounds <= 62,
-            "k-d cells: bad count, dimension or rounds");
+    require(count >= 0 && dim >= 1 && dim <= kMaxDim && rounds >= 0 && rounds <= 62 && max_cell >= 1,
+            "k-d cells: bad count, dimension, rounds or cell size");
     require(labels != nullptr || count == 0, "k-d cells: the labels array is missing (null pointer)");
     require_values(points, count * dim, "k-d cells: points");
-    di::kd_cell_labels(points, count, dim, rounds, labels);
+    di::kd_cell_labels(points, count, dim, rounds, max_cell, labels);
   });
 }
 

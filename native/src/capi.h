@@ -96,7 +96,7 @@ struct di_gauss_request {
   int32_t channels;         /* weights per kernel, 1 to 16; out holds points * channels */
 };
 
-/* 9 for this layout of di_request/di_result/di_gauss_request, di_kd_cells, di_north_west and
+/* 10 for this layout of di_request/di_result/di_gauss_request, di_kd_cells, di_north_west and
  * di_lloyd_sums;
  * callers check it first. */
 DI_API int32_t di_abi_version(void);
@@ -121,12 +121,14 @@ DI_API int32_t di_gaussian_sum(const struct di_gauss_request* request, double* o
 
 /* The k-d cells of a multiscale level (the points of one side, count * dim, row-major,
  * finite):
- * `rounds` times every cell is split at its median along its widest extent, the lower half
- * taking floor(cell size / 2) points and ties keeping their earlier order. labels[k]
+ * `rounds` times every cell of more than max_cell (>= 1) points is split along its widest
+ * extent at its median (the lower half taking floor(cell size / 2) points), moved to the
+ * nearest boundary between different values of that coordinate (the lower one when both are
+ * as near) unless every point of the cell has the median's; ties keep their earlier order. labels[k]
  * receives the cell of point k (0 .. cells - 1, cells in split order). 0, or
  * DI_INPUT_ERROR / DI_OUT_OF_MEMORY with a message in `error`. */
-DI_API int32_t di_kd_cells(const double* points, int64_t count, int32_t dim, int32_t rounds, int64_t* labels,
-                           char* error, int32_t error_size);
+DI_API int32_t di_kd_cells(const double* points, int64_t count, int32_t dim, int32_t rounds, int64_t max_cell,
+                           int64_t* labels, char* error, int32_t error_size);
 
 /* The north-west corner rule in every cell at once (the refinement of a coarse plan): per
  * cell, list A (na entries: cell, key, mass) against list B (nb entries), each ordered by

@@ -12,18 +12,28 @@
 
 namespace di {
 
-// `rounds` times, every cell is split at its median along its widest extent, its lower
-// half taking floor(count / 2) points; points tied on that coordinate keep their order
-// from the rounds before, so lattice rows stay together. labels[k] is the cell of point k,
-// cells numbered in their order along the splits. (Not KdTree::build: its nth_element
-// splits order ties arbitrarily and stop at a leaf size, not a round.)
+// `rounds` times, every cell of more than `max_cell` points is split along its widest
+// extent, at its median (the lower half taking floor(count / 2) points) moved to the
+// nearest boundary between different values of that coordinate: the points tied with the
+// median's go to the side that moves it least (below it when both are as near), unless
+// all the cell's points are tied there. So a lattice's rows stay whole and its cells stay
+// (rectilinear) lattices when its sides are no power of two; points without ties split at
+// the median. Points tied on that coordinate keep their order from the rounds before.
+// labels[k] is the cell of point k, cells numbered in their order along the splits. (Not
+// KdTree::build: its nth_element splits order ties arbitrarily.)
+//
+// Both rules are for sizes that are no power of two (measured on DOTmark-style pairs,
+// one thread, CauchyDensity 200²: 40,000 points in cells cut through rows took 3.9 s, in
+// whole rows 2.5-2.9 s, and with cells of up to 2 points left whole 2.3 s; a cell of 2
+// split into 1 + 1 in the last round left the first coarse level 29,632 cells, almost as
+// many as its 40,000 points, where whole ones leave 21,568).
 //
 // That order is the stable sort's of each round, but no round sorts: a cell's points in
 // it are ordered by their coordinates along the cell's split dimensions, the latest first
 // (each once), then by index, so a selection of the median by that comparison gives the
 // same halves in O(count) a cell where sorting took O(count log count) (200k random
 // points, 17 rounds: 191-233 ms sorted, 90-116 ms selected; a 256² lattice 12 -> 20 ms).
-inline void kd_cell_labels(const double* pts, int64_t count, int dim, int rounds, int64_t* labels) {
+inline void kd_cell_labels(const double* pts, int64_t count, int dim, int rounds, int64_t max_cell, int64_t* labels) {
   std::vector<int64_t> order(static_cast<size_t>(count)), bounds{0, count}, next;
   std::iota(order.begin(), order.end(), int64_t(0));
   std::vector<std::vector<int>> dims(1), next_dims;  // per cell: its split dimensions, latest first
@@ -51,8 +61,8 @@ inline void kd_cell_labels(const double* pts, int64_t count, int dim, int rounds
       std::vector<int> split{widest};
       for (int d : dims[c])
         if (d != widest) split.push_back(d);
-      const int64_t mid = b + (e - b) / 2;
-      if (mid > b) {
+      int64_t mid = b + (e - b) / 2;
+      if (e - b > std::max<int64_t>(max_cell, 1)) {
         // The first two coordinates of the comparison and the point, in sequence: only
         // ties on both (a 3-D lattice) read further.
         const int second = split.size() > 1 ? split[1] : split[0];
@@ -69,6 +79,18 @@ inline void kd_cell_labels(const double* pts, int64_t count, int dim, int rounds
           }
           return u.point < v.point;
         });
+        // The cut moves to the nearest boundary between different coordinates.
+        const double at = keyed[mid - b].first;
+        int64_t below = 0, upto = 0;
+        for (const Keyed& q : keyed) below += q.first < at, upto += q.first <= at;
+        if (below > 0 || upto < e - b) {
+          const int64_t half = mid - b;
+          const bool lower = below > 0 && (half - below <= upto - half || upto == e - b);
+          const int64_t cut = lower ? below : upto;
+          if (cut != half)
+            std::partition(keyed.begin(), keyed.end(), [&](const Keyed& q) { return lower ? q.first < at : q.first <= at; });
+          mid = b + cut;
+        }
         for (int64_t k = b; k < e; ++k) order[k] = keyed[k - b].point;
         next.push_back(mid);
         next_dims.push_back(split);
