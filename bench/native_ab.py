@@ -1,4 +1,4 @@
-"""This checkout's native solver against an earlier revision's, in one process.
+"""This checkout's solver against an earlier revision's, in one process.
 
     python bench/native_ab.py --base REV [--sizes 256] [--classes ...] [--threads 1 2]
                               [--repeats 3] [--random 100000]
@@ -12,10 +12,14 @@ memory latency past the L2 (bench/latency_probe.c) is recorded before and after:
 quick hour from a slow one.
 
 Both libraries are compiled here by the same compiler as the shipped Linux wheel (zig,
-native/build_wheel.py); REV must have this checkout's ABI. The two must agree on every
-optimal cost, and this checkout's plan is certified over all pairs (transport.verify).
+native/build_wheel.py), and each is driven by its own revision's core/ (REV's imported as a
+package of its own), so what is raced is the whole solve, Python included, and REV may have
+another ABI. The two must agree on every optimal cost, and this checkout's plan is
+certified over all pairs (transport.verify).
 Results: bench/results/native_ab-<env>.json."""
 import argparse
+import importlib
+import importlib.util
 import io
 import os
 import subprocess
@@ -45,13 +49,27 @@ def build(label, source_dir, build_dir):
 
 
 def revision_sources(rev, dest):
-    """native/src of git revision `rev`, unpacked under dest; returns (that folder, the full hash)."""
+    """native/src and core/ of git revision `rev`, unpacked under dest; returns (that folder,
+    the full hash)."""
     full = subprocess.check_output(["git", "-C", ROOT, "rev-parse", "--verify", f"{rev}^{{commit}}"], text=True).strip()
-    data = subprocess.check_output(["git", "-C", ROOT, "archive", "--format=tar", full, "native/src"])
+    data = subprocess.check_output(["git", "-C", ROOT, "archive", "--format=tar", full, "native/src", "core"])
     folder = os.path.join(dest, full[:12])
     with tarfile.open(fileobj=io.BytesIO(data)) as tar:
         tar.extractall(folder, filter="data") if sys.version_info >= (3, 12) else tar.extractall(folder)
-    return os.path.join(folder, "native", "src"), full
+    return folder, full
+
+
+def revision_transport(folder, library):
+    """The transport module of the core/ unpacked in `folder` (a package named after it, so
+    it sits beside this checkout's), its binding loading `library`."""
+    name = "native_ab_base_" + os.path.basename(folder)
+    spec = importlib.util.spec_from_file_location(name, os.path.join(folder, "core", "__init__.py"),
+                                                  submodule_search_locations=[os.path.join(folder, "core")])
+    package = importlib.util.module_from_spec(spec)
+    sys.modules[name] = package
+    spec.loader.exec_module(package)
+    importlib.import_module(f"{name}._native").use_library(library)  # refuses a build of another ABI than its own
+    return importlib.import_module(f"{name}.transport")
 
 
 def problems(sizes, classes, random_n):
@@ -77,12 +95,13 @@ def main():
     args = ap.parse_args()
 
     build_dir = os.path.join(ROOT, "build", "native_ab")
-    base_src, base_rev = revision_sources(args.base, os.path.join(build_dir, "src"))
+    base_dir, base_rev = revision_sources(args.base, os.path.join(build_dir, "src"))
     head = subprocess.check_output(["git", "-C", ROOT, "rev-parse", "HEAD"], text=True).strip()
-    dirty = subprocess.run(["git", "-C", ROOT, "diff", "--quiet", "HEAD", "--", "native/src"]).returncode != 0
-    libs = {"base": build("base", base_src, build_dir), "ours": build("ours", os.path.join(ROOT, "native", "src"), build_dir)}
-    for path in libs.values():
-        _native.load_library(path)  # refuses another ABI before anything is timed
+    dirty = subprocess.run(["git", "-C", ROOT, "diff", "--quiet", "HEAD", "--", "native/src", "core"]).returncode != 0
+    libs = {"base": build("base", os.path.join(base_dir, "native", "src"), build_dir),
+            "ours": build("ours", os.path.join(ROOT, "native", "src"), build_dir)}
+    _native.use_library(libs["ours"])  # refuses another ABI before anything is timed
+    solvers = {"base": revision_transport(base_dir, libs["base"]), "ours": transport}
 
     latency = {"before": memory_latency()}
     print(f"memory latency, ns a dependent load: {latency['before']}", flush=True)
@@ -94,8 +113,7 @@ def main():
 
             def run(name):
                 def solve():
-                    _native.use_library(libs[name])
-                    results[name] = transport.solve(a, b, x, y, threads=threads)
+                    results[name] = solvers[name].solve(a, b, x, y, threads=threads)
                 return solve
 
             times = dict(zip(libs, interleaved([run(name) for name in libs], args.repeats)))
@@ -114,12 +132,11 @@ def main():
             name = f"{spec['class']} {spec['size']}" + ("²" if spec["size"] < 10000 else "")
             print(f"{name:34s} {threads:3d} | {times['base']['min']:6.2f}   {times['ours']['min']:6.2f}   "
                   f"{row['ratio']:5.2f} | {base.iterations} / {ours.iterations}", flush=True)
-    _native.use_library(libs["ours"])
     latency["after"] = memory_latency()
     print(f"memory latency, ns a dependent load: {latency['after']}")
     ratios = [r["ratio"] for r in rows]
     print(f"ratios {min(ratios):.2f}-{max(ratios):.2f} (base / ours, min of {args.repeats} each)")
-    write_json("native_ab", {"base": base_rev, "ours": head + ("+uncommitted native/src" if dirty else ""),
+    write_json("native_ab", {"base": base_rev, "ours": head + ("+uncommitted native/src or core" if dirty else ""),
                              "repeats": args.repeats, "rows": rows, "memory_latency_ns": latency,
                              "measured_with": environment()})
 

@@ -436,13 +436,15 @@ def summary_table():
                 lines.append(f"| against POT's `emd` on {size}² pairs | {min(sp):.0f}–{max(sp):.0f}× faster (one thread) "
                              f"| DOTmark |")
     ab, ab_rows = native_ab_rows()
-    for size in sorted({r["size"] for r in ab_rows if r["size"] < 10000}):
+    sizes = sorted({r["size"] for r in ab_rows if r["size"] < 10000})
+    if sizes:
         parts = []
-        for threads in (1, 2):
-            rs = [r["ratio"] for r in ab_rows if r["size"] == size and r["threads"] == threads]
-            if rs:
-                parts.append(f"{min(rs):.2f}–{max(rs):.2f}× on {'one thread' if threads == 1 else 'two'}")
-        lines.append(f"| this build's solver against `{ab['base'][:7]}`, DOTmark-style {size}² pairs | "
+        for size in sizes:
+            for threads in (1, 2):
+                rs = [r["ratio"] for r in ab_rows if r["size"] == size and r["threads"] == threads]
+                if rs:
+                    parts.append(f"{size}² {min(rs):.2f}–{max(rs):.2f}× on {'one thread' if threads == 1 else 'two'}")
+        lines.append(f"| this build's solver against `{ab['base'][:7]}`, DOTmark-style pairs | "
                      f"{'; '.join(parts)} (same process, min of {ab['repeats']} each) | solver A/B |")
     stip = load("stipples_envmaps", "py313") or load("stipples_envmaps", "py311")
     if stip:
