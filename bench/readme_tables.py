@@ -438,13 +438,16 @@ def summary_table():
     ab, ab_rows = native_ab_rows()
     sizes = sorted({r["size"] for r in ab_rows if r["size"] < 10000})
     if sizes:
+        counts = sorted({r["threads"] for r in ab_rows})
         parts = []
         for size in sizes:
-            for threads in (1, 2):
+            spans = []
+            for threads in counts:
                 rs = [r["ratio"] for r in ab_rows if r["size"] == size and r["threads"] == threads]
-                if rs:
-                    parts.append(f"{size}² {min(rs):.2f}–{max(rs):.2f}× on {'one thread' if threads == 1 else 'two'}")
-        lines.append(f"| this build's solver against `{ab['base'][:7]}`, DOTmark-style pairs | "
+                spans.append(f"{min(rs):.2f}–{max(rs):.2f}×" if rs else "–")
+            parts.append(f"{size}² {' / '.join(spans)}")
+        on = " / ".join("one thread" if t == 1 else f"{t} threads" for t in counts)
+        lines.append(f"| this build's solver against `{ab['base'][:7]}`, DOTmark-style pairs ({on}) | "
                      f"{'; '.join(parts)} (same process, min of {ab['repeats']} each) | solver A/B |")
     stip = load("stipples_envmaps", "py313") or load("stipples_envmaps", "py311")
     if stip:
