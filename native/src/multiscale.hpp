@@ -43,11 +43,17 @@ inline void kd_cell_labels(const double* pts, int64_t count, int dim, int rounds
   };
   std::vector<Keyed> keyed;  // one cell's points with their first two coordinates of the comparison
   std::vector<double> lo(dim), hi(dim);
+  const int64_t whole = std::max<int64_t>(max_cell, 1);  // cells this small are done
   for (int r = 0; r < rounds; ++r) {
     next.assign(1, 0);
     next_dims.clear();
     for (size_t c = 0; c + 1 < bounds.size(); ++c) {
       const int64_t b = bounds[c], e = bounds[c + 1];
+      if (e - b <= whole) {
+        next.push_back(e);
+        next_dims.push_back(std::move(dims[c]));
+        continue;
+      }
       std::fill(lo.begin(), lo.end(), std::numeric_limits<double>::infinity());
       std::fill(hi.begin(), hi.end(), -std::numeric_limits<double>::infinity());
       for (int64_t k = b; k < e; ++k)
@@ -62,39 +68,37 @@ inline void kd_cell_labels(const double* pts, int64_t count, int dim, int rounds
       for (int d : dims[c])
         if (d != widest) split.push_back(d);
       int64_t mid = b + (e - b) / 2;
-      if (e - b > std::max<int64_t>(max_cell, 1)) {
-        // The first two coordinates of the comparison and the point, in sequence: only
-        // ties on both (a 3-D lattice) read further.
-        const int second = split.size() > 1 ? split[1] : split[0];
-        keyed.resize(static_cast<size_t>(e - b));
-        for (int64_t k = b; k < e; ++k)
-          keyed[k - b] = {pts[order[k] * dim + widest], pts[order[k] * dim + second], order[k]};
-        std::nth_element(keyed.begin(), keyed.begin() + (mid - b), keyed.end(), [&](const Keyed& u, const Keyed& v) {
-          if (u.first != v.first) return u.first < v.first;
-          if (u.second != v.second) return u.second < v.second;
-          for (size_t q = 2; q < split.size(); ++q) {
-            const double pu = pts[u.point * dim + split[q]], pv = pts[v.point * dim + split[q]];
-            if (pu < pv) return true;
-            if (pv < pu) return false;
-          }
-          return u.point < v.point;
-        });
-        // The cut moves to the nearest boundary between different coordinates.
-        const double at = keyed[mid - b].first;
-        int64_t below = 0, upto = 0;
-        for (const Keyed& q : keyed) below += q.first < at, upto += q.first <= at;
-        if (below > 0 || upto < e - b) {
-          const int64_t half = mid - b;
-          const bool lower = below > 0 && (half - below <= upto - half || upto == e - b);
-          const int64_t cut = lower ? below : upto;
-          if (cut != half)
-            std::partition(keyed.begin(), keyed.end(), [&](const Keyed& q) { return lower ? q.first < at : q.first <= at; });
-          mid = b + cut;
+      // The first two coordinates of the comparison and the point, in sequence: only
+      // ties on both (a 3-D lattice) read further.
+      const int second = split.size() > 1 ? split[1] : split[0];
+      keyed.resize(static_cast<size_t>(e - b));
+      for (int64_t k = b; k < e; ++k)
+        keyed[k - b] = {pts[order[k] * dim + widest], pts[order[k] * dim + second], order[k]};
+      std::nth_element(keyed.begin(), keyed.begin() + (mid - b), keyed.end(), [&](const Keyed& u, const Keyed& v) {
+        if (u.first != v.first) return u.first < v.first;
+        if (u.second != v.second) return u.second < v.second;
+        for (size_t q = 2; q < split.size(); ++q) {
+          const double pu = pts[u.point * dim + split[q]], pv = pts[v.point * dim + split[q]];
+          if (pu < pv) return true;
+          if (pv < pu) return false;
         }
-        for (int64_t k = b; k < e; ++k) order[k] = keyed[k - b].point;
-        next.push_back(mid);
-        next_dims.push_back(split);
+        return u.point < v.point;
+      });
+      // The cut moves to the nearest boundary between different coordinates.
+      const double at = keyed[mid - b].first;
+      int64_t below = 0, upto = 0;
+      for (const Keyed& q : keyed) below += q.first < at, upto += q.first <= at;
+      if (below > 0 || upto < e - b) {
+        const int64_t half = mid - b;
+        const bool lower = below > 0 && (half - below <= upto - half || upto == e - b);
+        const int64_t cut = lower ? below : upto;
+        if (cut != half)
+          std::partition(keyed.begin(), keyed.end(), [&](const Keyed& q) { return lower ? q.first < at : q.first <= at; });
+        mid = b + cut;
       }
+      for (int64_t k = b; k < e; ++k) order[k] = keyed[k - b].point;
+      next.push_back(mid);
+      next_dims.push_back(split);
       next.push_back(e);
       next_dims.push_back(std::move(split));
     }
