@@ -1,7 +1,8 @@
-"""What users bring, timed: degenerate geometry (coincident points, a lattice, one source),
-few sources against many targets, a time limit on a long solve, and the memory estimate
-against the measured peak from 1k to 1M points. Each solve is checked by transport.verify
-(over all pairs; by the lifted nearest-neighbour query past 2^28 pairs)."""
+"""What users bring, timed: degenerate geometry (coincident points, a lattice, one source,
+sets on a line, a plane or a circle), few sources against many targets, a time limit on a
+long solve, and the memory estimate against the measured peak from 1k to 1M points. Each
+solve is checked by transport.verify (over all pairs; by the lifted nearest-neighbour query
+past 2^28 pairs)."""
 import argparse
 import os
 import subprocess
@@ -42,6 +43,17 @@ def degenerate_cases(rng):
     x = rng.random((20000, 2)) + 1e8
     yield "20k points offset by 1e8", np.full(20000, 1 / 20000), np.full(20000, 1 / 20000), x, \
         rng.random((20000, 2)) + 1e8, None
+    k = 30000
+    t = rng.random(k)
+    # Sets whose spreads differ by direction: a line took 25-31 s before the balancing map.
+    yield "30k sources on a tilted line -> 30k random targets", np.full(k, 1 / k), np.full(k, 1 / k), \
+        np.stack([0.2 + 0.7 * t, 0.1 + 0.3 * t], 1), rng.random((k, 2)), None
+    u = rng.random((k, 2))
+    yield "30k sources on a tilted plane -> 30k random points in a cube", np.full(k, 1 / k), np.full(k, 1 / k), \
+        np.stack([u[:, 0], u[:, 1], 0.3 * u[:, 0] + 0.6 * u[:, 1]], 1), rng.random((k, 3)), None
+    angle = 2 * np.pi * rng.random(k)
+    yield "30k sources on a circle -> 30k random targets (still slow)", np.full(k, 1 / k), np.full(k, 1 / k), \
+        np.stack([0.5 + 0.5 * np.cos(angle), 0.5 + 0.5 * np.sin(angle)], 1), rng.random((k, 2)), None
 
 
 def time_limit_case(rng):

@@ -202,6 +202,9 @@ MULTISCALE_MIN = 500
 # 9 s with 2-4, 15 s with 4-8).
 CLUSTER_SIZE = 2
 CLUSTER_SIZE_EQUAL_MASSES = 4
+# |x - y|^2 problems whose two sets' spreads differ by direction more than this (the
+# balancing map's largest over least stretch) are given one covariance (``_aligned``).
+BALANCE_MIN_ANISOTROPY = 2.5
 
 
 def kd_clusters(pts, size=CLUSTER_SIZE):
@@ -476,41 +479,136 @@ def _normalised(prob):
     return prob.with_(x=np.ascontiguousarray(x), y=np.ascontiguousarray(y), periods=periods), k * prob.p
 
 
-def _native_solve(prob, budget, opts, warm):
-    """The native solve itself, |x - y|^2 problems aligned first."""
+def _weighted_moments(w, pts):
+    """Mean and covariance of points under weights w (sum > 0), then again without the
+    points more than 4 standard deviations a dimension from the mean (one far point would
+    hide that the rest lie on a line). Returns (mean, pts - mean, covariance). Sums by
+    ufuncs, not BLAS products: OpenBLAS's threads spin for a while after a product and take
+    a core from the solver's second thread."""
+    dim = pts.shape[1]
+
+    def moments(weight):
+        total = float(weight.sum())
+        mean = (weight[:, None] * pts).sum(0) / total
+        centred = pts - mean
+        cov = np.empty((dim, dim))
+        for j in range(dim):
+            for k in range(j, dim):
+                cov[j, k] = cov[k, j] = float((weight * centred[:, j] * centred[:, k]).sum()) / total
+        return mean, centred, cov
+
+    mean, centred, cov = moments(w)
+    if dim > 1:
+        var, axes = np.linalg.eigh(cov)
+        var = np.maximum(var, max(float(var.max()), 1e-300) * 1e-12)
+        far = (_times(centred, axes.T) ** 2 / var).sum(1) > 16.0 * dim
+        if far.any() and (w * ~far).sum() > 0:
+            mean, centred, cov = moments(np.where(far, 0.0, w))
+    return mean, centred, cov
+
+
+def _symmetric_power(s, power, floor=0.0):
+    """s^power for a symmetric positive semi-definite s, its eigenvalues raised to at least
+    floor x the largest first."""
+    w, vec = np.linalg.eigh(s)
+    w = np.maximum(w, max(float(w.max()), 1e-300) * floor)
+    return (vec * w ** power) @ vec.T
+
+
+def _times(pts, matrix):
+    """pts @ matrix.T column by column (no BLAS product: see _weighted_moments)."""
+    out = np.zeros((pts.shape[0], matrix.shape[0]))
+    for k in range(matrix.shape[0]):
+        for j in range(matrix.shape[1]):
+            if matrix[k, j] != 0.0:
+                out[:, k] += matrix[k, j] * pts[:, j]
+    return out
+
+
+def _balancing_map(sx, sy):
+    """(rotation V, stretches d) with A = diag(d) V^T giving x -> A x and y -> A^-T y one
+    covariance (A^T A = M, the M with M sx M = sy). Variances below 1e-12 of a set's largest
+    (a set on a line or a plane) are raised to that, so A stays finite; M need not be exact,
+    as any invertible A keeps the optimum."""
+    root_x, root_x_inv = _symmetric_power(sx, 0.5, 1e-12), _symmetric_power(sx, -0.5, 1e-12)
+    m = root_x_inv @ _symmetric_power(root_x @ _symmetric_power(sy, 1.0, 1e-12) @ root_x, 0.5, 1e-12) @ root_x_inv
+    w, vec = np.linalg.eigh(0.5 * (m + m.T))
+    return vec, np.sqrt(np.maximum(w, float(w.max()) * 1e-12))
+
+
+def _aligned(prob):
+    """For |x - y|^2 the optimal plan depends only on <x_i, y_j>, which translating both sets
+    and mapping x -> A x, y -> A^-T y for any invertible A leaves unchanged: the costs change
+    by a term of each point alone, which the duals absorb. Returns (x', y', back) with
+    back(u', v') the duals of the caller's costs, or None where the problem is not |x - y|^2.
+
+    Matching y's mean and spread to x's makes each source's cheapest targets good candidates
+    even when one set is a moved copy of the other. Where the two sets' spreads differ by
+    direction (sources on a line, a plane or a thin band against targets that fill the
+    square), A also gives both one covariance: otherwise the coarse cells of the wide set
+    are too coarse along the one direction the thin set varies in, and the fine solve
+    repairs their plan pivot by pivot (30k sources on a line against 30k uniform points
+    took 25-31 s, 10.3M pivots). A that would carry any point, massless ones too, more than
+    four extents from the centre is pulled back towards the identity (A^(1/2), A^(1/4), ...).
+    """
     a, b, x, y = prob.a, prob.b, prob.x, prob.y
+    if prob.metric != "euclidean" or prob.p != 2 or not a.sum() > 0 or not b.sum() > 0:
+        return None
     sa, sb = float(a.sum()), float(b.sum())
-    # For |x - y|^2 the optimal plan depends only on <x_i, y_j>: translating and uniformly
-    # scaling y leaves it unchanged. Matching y's mean and spread to x's makes each
-    # source's cheapest targets good candidates even when one set is a moved copy of the
-    # other. Duals are mapped back exactly to the original cost below.
-    align = None
-    if prob.metric == "euclidean" and prob.p == 2 and sa > 0 and sb > 0:
-        # Sums by ufuncs, not BLAS products: OpenBLAS's threads spin for a while after a
-        # product and take a core from the solver's second thread.
-        mx, my = (a[:, None] * x).sum(0) / sa, (b[:, None] * y).sum(0) / sb
-        vx = float((a * ((x - mx) ** 2).sum(1)).sum()) / sa
-        vy = float((b * ((y - my) ** 2).sum(1)).sum()) / sb
-        s = np.sqrt(vx / vy) if vx > 0 and vy > 0 else 1.0
-        align = (mx, my, s)
-        y = np.ascontiguousarray(s * (y - my) + mx)
-    solving = prob.with_(y=y)
+    mx, my = (a[:, None] * x).sum(0) / sa, (b[:, None] * y).sum(0) / sb
+    vx = float((a * ((x - mx) ** 2).sum(1)).sum()) / sa
+    vy = float((b * ((y - my) ** 2).sum(1)).sum()) / sb
+    if x.shape[1] > 1 and vx > 0 and vy > 0:
+        cx, px, sx = _weighted_moments(a, x)
+        cy, py, sy = _weighted_moments(b, y)
+        vec, stretch = _balancing_map(sx, sy)
+        rx, ry = _times(px, vec.T), _times(py, vec.T)  # in the frame of A's axes
+        # No point, massless ones too, is carried more than 16 extents out (its costs would
+        # be 256 x the largest now, and their rounding the certificate's noise).
+        reach = 16.0 * max(float(np.abs(px).max()), float(np.abs(py).max()))
+        stretch = np.clip(stretch, np.abs(ry).max(0) / reach, reach / np.maximum(np.abs(rx).max(0), 1e-300))
+        if stretch.max() > BALANCE_MIN_ANISOTROPY * stretch.min():
+            # A = diag(d) V^T: its rotation and stretches are each exact to rounding, so
+            # <A p, A^-T q> = <p, q> holds to rounding whatever A's condition.
+            xb, yb = np.ascontiguousarray(rx * stretch), np.ascontiguousarray(ry / stretch)
+            delta = cx - cy
+
+            def back(u, v):
+                # |x - y|^2 = |A p - A^-T q|^2 + |p|^2 - |A p|^2 + 2 <p, d> + |d|^2
+                #           + |q|^2 - |A^-T q|^2 - 2 <q, d>, p = x - cx, q = y - cy, d = cx - cy.
+                alpha = (px ** 2).sum(1) - (xb ** 2).sum(1) + 2.0 * (px * delta).sum(1) + float((delta ** 2).sum())
+                beta = (py ** 2).sum(1) - (yb ** 2).sum(1) - 2.0 * (py * delta).sum(1)
+                return u + alpha, v + beta
+
+            return xb, yb, back
+    s = np.sqrt(vx / vy) if vx > 0 and vy > 0 else 1.0
+    ys = np.ascontiguousarray(s * (y - my) + mx)
+
+    def back(u, v):
+        # |x - y|^2 = |x - y'|^2 / s + alpha_i + beta_j for y' = s (y - my) + mx.
+        xx, yy, ya = (x ** 2).sum(1), (y ** 2).sum(1), (ys ** 2).sum(1)
+        alpha = xx * (1.0 - 1.0 / s) - 2.0 * (x * my).sum(1) + 2.0 * (x * mx).sum(1) / s
+        return u / s + alpha, v / s + (yy - ya / s)
+
+    return x, ys, back
+
+
+def _native_solve(prob, budget, opts, warm):
+    """The native solve itself, |x - y|^2 problems aligned first (``_aligned``)."""
+    a, b = prob.a, prob.b
+    aligned = _aligned(prob)
+    solving = prob if aligned is None else prob.with_(x=aligned[0], y=aligned[1])
     guide = None
     if (opts.multiscale and prob.cost is None and warm is None
             and max(np.count_nonzero(a), np.count_nonzero(b)) >= MULTISCALE_MIN):
         guide, warm = _multiscale_start(solving, budget, opts)
     budget.check("transport solve", SolverLimitReached, SolverCancelled)
-    out = _native.solve(a, b, prob.metric, x, y, prob.cost, prob.periods, prob.p, opts.threads, opts.shortlist,
-                        opts.tolerance, budget, guide, warm, input_error=TransportInputError)
+    out = _native.solve(a, b, prob.metric, solving.x, solving.y, prob.cost, prob.periods, prob.p, opts.threads,
+                        opts.shortlist, opts.tolerance, budget, guide, warm, input_error=TransportInputError)
     u, v, total = out["u"], out["v"], out["cost"]
-    if align is not None:
-        mx, my, s = align
-        # |x-y|^2 = |x-y'|^2 / s + alpha_i + beta_j for y' = s (y - my) + mx.
-        xx, yy, ya = (x ** 2).sum(1), (prob.y ** 2).sum(1), (y ** 2).sum(1)
-        alpha = xx * (1.0 - 1.0 / s) - 2.0 * (x * my).sum(1) + 2.0 * (x * mx).sum(1) / s
-        beta = yy - ya / s
-        u, v = u / s + alpha, v / s + beta
-        d = x[out["source"]] - prob.y[out["target"]]
+    if aligned is not None:
+        u, v = aligned[2](u, v)
+        d = prob.x[out["source"]] - prob.y[out["target"]]
         total = float(np.sum(out["mass"] * (d * d).sum(1)))
     return TransportResult(out["source"], out["target"], out["mass"], total, u, v, "optimal", out["iterations"],
                            out["rounds"], out["warm_started"])

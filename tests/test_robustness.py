@@ -106,6 +106,76 @@ def test_few_sources_against_many_targets_start_from_coarse_targets(rng):
     assert res.cost == pytest.approx(cold.cost, rel=1e-12)
 
 
+@pytest.mark.parametrize("far", [None, 10.0, 1e4])
+def test_sources_on_a_line_solve_as_the_line_problem(far, rng):
+    """Sources on a tilted segment against targets that fill the square: the cost splits into
+    the targets' squared distance to the line (a term of each target alone) and a 1-D
+    problem along it, whose optimum with equal masses is the sorted matching. The two sets'
+    spreads differ by direction, so the solve maps x -> A x, y -> A^-T y first (30k such
+    sources took 25-31 s before); the optimum and the certificate of the caller's costs must
+    not move, massless points far off the line (which limit A) included."""
+    n = 4000
+    origin, along = np.array([0.2, 0.1]), np.array([np.cos(0.4), np.sin(0.4)])
+    t, y = rng.random(n), rng.random((n, 2))
+    x = origin + t[:, None] * along
+    a, b = np.full(n, 1 / n), np.full(n, 1 / n)
+    ty = (y - origin) @ along
+    oracle = float(np.mean(((y - origin - ty[:, None] * along) ** 2).sum(1)) + np.mean((np.sort(t) - np.sort(ty)) ** 2))
+    if far is not None:  # massless points off the line, on both sides
+        x = np.r_[x, origin + far * np.array([[-along[1], along[0]]])]
+        y = np.r_[y, [[0.5, 0.5 + far]]]
+        a, b = np.r_[a, 0.0], np.r_[b, 0.0]
+    res = tr.solve(a, b, x, y)
+    assert res.cost == pytest.approx(oracle, rel=1e-12)
+    cert = certified(res, a, b, x, y)
+    assert cert.dual_violation <= 1e-12, cert
+
+
+@pytest.mark.parametrize("far", [3.0, 10.0, 1e4])
+def test_the_balancing_map_changes_costs_by_terms_of_one_point(far, rng):
+    """x -> A x, y -> A^-T y changes |x - y|^2 by a term of each point alone (the duals'
+    map back), to rounding over all pairs, and carries no point, massless ones too, more
+    than 16 extents out (their costs' rounding would be the certificate's noise)."""
+    n = 800
+    x = np.stack([np.zeros(n), rng.random(n)], 1)
+    y = rng.random((n, 2))
+    x[-1], y[-1] = (far, 0.3), (0.5, -far)
+    a, b = np.r_[np.full(n - 1, 1.0), 0.0], np.r_[np.full(n - 1, 1.0), 0.0]
+    xb, yb, back = tr._aligned(tr._Problem(a=a, b=b, metric="euclidean", p=2.0, x=x, y=y))
+    assert np.ptp(yb[:-1], 0).min() < 0.25 * np.ptp(y[:-1], 0).min()  # A^-T squeezed y across the line
+    extent = max(np.abs(x - x.mean(0)).max(), np.abs(y - y.mean(0)).max())
+    assert np.abs(xb).max() <= 16.5 * extent and np.abs(yb).max() <= 16.5 * extent
+    alpha, beta = back(np.zeros(n), np.zeros(n))
+    moved = ((xb[:, None, :] - yb[None, :, :]) ** 2).sum(2) + alpha[:, None] + beta[None, :]
+    original = ((x[:, None, :] - y[None, :, :]) ** 2).sum(2)
+    assert np.abs(moved - original).max() <= 1e-12 * original.max()
+
+
+@pytest.mark.parametrize("case", ["plane in 3-D", "band and one far source", "line against a line"])
+def test_sets_of_unlike_spreads_keep_the_optimum(case, rng):
+    """Sets whose spreads differ by direction, against POT's optimum: a tilted plane of
+    sources in a cube of targets, a thin band with one far source with mass (the spread
+    is measured without it, and it limits A), and two crossing lines."""
+    n = 1500
+    if case == "plane in 3-D":
+        u = rng.random((n, 2))
+        x = np.stack([u[:, 0], u[:, 1], 0.3 * u[:, 0] + 0.6 * u[:, 1]], 1)
+        y = rng.random((n, 3))
+    elif case == "band and one far source":
+        x = np.stack([0.01 * rng.random(n), rng.random(n)], 1)
+        x[0] = (6.0, 0.5)
+        y = rng.random((n, 2))
+    else:
+        x = np.stack([rng.random(n), np.zeros(n)], 1)
+        y = np.stack([np.full(n, 0.5), rng.random(n) - 0.5], 1) + 1e-3 * rng.random((n, 2))
+    a, b = rng.random(n) + 0.5, rng.random(n) + 0.5
+    a, b = a / a.sum(), b / b.sum()
+    res = tr.solve(a, b, x, y)
+    assert res.cost == pytest.approx(pot_cost(a, b, x, y), rel=1e-9)
+    cert = certified(res, a, b, x, y)
+    assert cert.dual_violation <= 1e-12, cert
+
+
 @pytest.mark.parametrize("metric", ["sphere", "sqeuclidean", "torus"])
 def test_points_without_mass_get_duals_that_certify(metric, rng):
     """Two thirds of the points carry no mass (as RBF weights do): their duals come from a
