@@ -1,7 +1,7 @@
 """This checkout's solver against an earlier revision's, in one process.
 
     python bench/native_ab.py --base REV [--sizes 256] [--classes ...] [--threads 1 2]
-                              [--repeats 3] [--random 100000]
+                              [--repeats 3] [--random 100000] [--unlike 30000] [--name native_ab]
 
 Each DOTmark-style pair (and, with --random, one problem of random masses on uniform
 points) is solved by both libraries round-robin, --repeats times, and the min of each is
@@ -9,14 +9,15 @@ kept: a slow spell of the machine costs both builds alike. The ratio is what the
 bought. bench/dotmark.py's absolute seconds move with the machine (an identical solve here
 took 2.4 s and 5.1 s within the same hour, with no steal to see), its ratios do not. The
 memory latency past the L2 (bench/latency_probe.c) is recorded before and after: it tells a
-quick hour from a slow one.
+quick hour from a slow one. With --unlike, sets whose spreads differ by direction (a line,
+a plane, a band, a circle of sources against uniform targets) are raced too.
 
 Both libraries are compiled here by the same compiler as the shipped Linux wheel (zig,
 native/build_wheel.py), and each is driven by its own revision's core/ (REV's imported as a
 package of its own), so what is raced is the whole solve, Python included, and REV may have
 another ABI. The two must agree on every optimal cost, and this checkout's plan is
 certified over all pairs (transport.verify).
-Results: bench/results/native_ab-<env>.json."""
+Results: bench/results/<name>-<env>.json (native_ab unless --name says otherwise)."""
 import argparse
 import importlib
 import importlib.util
@@ -72,11 +73,28 @@ def revision_transport(folder, library):
     return importlib.import_module(f"{name}.transport")
 
 
-def problems(sizes, classes, random_n):
+def unlike_spreads(n):
+    """Sets whose spreads differ by direction, n equal masses a side against uniform points:
+    sources on a tilted line, on a tilted plane in a cube, in a band 0.01 wide, and on a
+    circle (curved: no linear map of the points helps it)."""
+    rng = np.random.default_rng(3)
+    t, u, angle = rng.random(n), rng.random((n, 2)), 2 * np.pi * rng.random(n)
+    sets = {"a tilted line": (np.stack([0.2 + 0.7 * t, 0.1 + 0.3 * t], 1), rng.random((n, 2))),
+            "a tilted plane in a cube": (np.stack([u[:, 0], u[:, 1], 0.3 * u[:, 0] + 0.6 * u[:, 1]], 1),
+                                         rng.random((n, 3))),
+            "a band 0.01 wide": (np.stack([0.01 * u[:, 0], u[:, 1]], 1), rng.random((n, 2))),
+            "a circle": (np.stack([0.5 + 0.5 * np.cos(angle), 0.5 + 0.5 * np.sin(angle)], 1), rng.random((n, 2)))}
+    for name, (x, y) in sets.items():
+        yield {"class": f"sources on {name}, uniform targets", "size": n}, (np.full(n, 1 / n), np.full(n, 1 / n), x, y)
+
+
+def problems(sizes, classes, random_n, unlike_n):
     for size in sizes:
         for kind in classes:
             pts, a, b = dotmark.problem(kind, size)
             yield {"class": kind, "size": size}, (a, b, pts, pts)
+    if unlike_n:
+        yield from unlike_spreads(unlike_n)
     if random_n:
         rng = np.random.default_rng(1)
         x, y = rng.random((random_n, 2)), rng.random((random_n, 2))
@@ -87,11 +105,14 @@ def problems(sizes, classes, random_n):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", required=True, help="the git revision to race (its native/src)")
-    ap.add_argument("--sizes", type=int, nargs="+", default=[256])
+    ap.add_argument("--sizes", type=int, nargs="*", default=[256])
     ap.add_argument("--classes", nargs="+", default=list(dotmark.CLASSES))
     ap.add_argument("--threads", type=int, nargs="+", default=[1])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--random", type=int, default=0, help="also random masses on this many uniform points a side")
+    ap.add_argument("--unlike", type=int, default=0,
+                    help="also sets of unlike spreads (a line, a plane, a band, a circle) of this many points a side")
+    ap.add_argument("--name", default="native_ab", help="results file bench/results/<name>-<env>.json")
     args = ap.parse_args()
 
     build_dir = os.path.join(ROOT, "build", "native_ab")
@@ -107,7 +128,7 @@ def main():
     print(f"memory latency, ns a dependent load: {latency['before']}", flush=True)
     rows = []
     print(f"{'problem':34s} thr | base s   ours s   ratio | pivots base / ours", flush=True)
-    for spec, (a, b, x, y) in problems(args.sizes, args.classes, args.random):
+    for spec, (a, b, x, y) in problems(args.sizes, args.classes, args.random, args.unlike):
         for threads in args.threads:
             results = {}
 
@@ -136,7 +157,7 @@ def main():
     print(f"memory latency, ns a dependent load: {latency['after']}")
     ratios = [r["ratio"] for r in rows]
     print(f"ratios {min(ratios):.2f}-{max(ratios):.2f} (base / ours, min of {args.repeats} each)")
-    write_json("native_ab", {"base": base_rev, "ours": head + ("+uncommitted native/src or core" if dirty else ""),
+    write_json(args.name, {"base": base_rev, "ours": head + ("+uncommitted native/src or core" if dirty else ""),
                              "repeats": args.repeats, "rows": rows, "memory_latency_ns": latency,
                              "measured_with": environment()})
 

@@ -373,15 +373,15 @@ def applications_table():
     return "\n".join(lines) + f"\n\nFrom {provenance(first, 'applications-<env>.json')}."
 
 
-def native_ab_rows():
-    data = load("native_ab", "py313") or load("native_ab", "py311")
+def native_ab_rows(name="native_ab"):
+    data = load(name, "py313") or load(name, "py311")
     return data, (data or {}).get("rows", [])
 
 
-def native_ab_table():
-    data, rows = native_ab_rows()
+def native_ab_table(name="native_ab"):
+    data, rows = native_ab_rows(name)
     if not rows:
-        return "No results file yet (`python bench/native_ab.py --base REV` writes it)."
+        return f"No results file yet (`python bench/native_ab.py --base REV --name {name}` writes it)."
     lines = ["| problem | threads | base s | this build s | ratio | pivots base / this | cert |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         size = f"{r['size']}²" if r["size"] < 10000 else num(r["size"])
@@ -392,7 +392,7 @@ def native_ab_table():
     state = (f" A dependent load from a random place took {latency['256 KiB']:.0f} ns in 256 KiB, "
              f"{latency['2048 KiB']:.0f} ns in 2 MiB and {latency['32768 KiB']:.0f} ns in 32 MiB when the race "
              f"began (bench/latency_probe.c)." if {"256 KiB", "2048 KiB", "32768 KiB"} <= latency.keys() else "")
-    return "\n".join(lines) + f"\n\nFrom {provenance(data, 'native_ab-py313.json')}: this build " \
+    return "\n".join(lines) + f"\n\nFrom {provenance(data, name + '-py313.json')}: this build " \
         f"(`{data['ours'][:12]}`) against `{data['base'][:12]}`, both compiled here by zig as the wheel is, each " \
         f"the min of {data['repeats']} runs taken round-robin over the two in one process." + state
 
@@ -481,7 +481,7 @@ def summary_table():
     if rob:
         rows = {r["case"]: r for r in rob["rows"]}
         for case in ("10k sources at one point -> 10k random targets", "16 sources -> 200k random targets",
-                     "a one-dot 256² image -> a 256² image"):
+                     "a one-dot 256² image -> a 256² image", "30k sources on a tilted line -> 30k random targets"):
             if case in rows:
                 lines.append(f"| {case} | {rows[case]['seconds']:.2f} s | what users bring |")
         big = [m for m in rob.get("memory", []) if m["n"] >= 1000000]
@@ -500,7 +500,8 @@ TABLES = {BENCHMARKS: {"quality": quality_table, "transport": transport_table, "
                        "stipple_anchors": stipple_anchor_table,
                        "production": production_table, "robustness": robustness_table,
                        "moving_sky": moving_sky_table, "colour": colour_table,
-                       "applications": applications_table, "native_ab": native_ab_table},
+                       "applications": applications_table, "native_ab": native_ab_table,
+                       "native_ab_unlike": lambda: native_ab_table("native_ab_unlike")},
           README: {"summary": summary_table}}
 
 
