@@ -548,8 +548,10 @@ def _aligned(prob):
     square), A also gives both one covariance: otherwise the coarse cells of the wide set
     are too coarse along the one direction the thin set varies in, and the fine solve
     repairs their plan pivot by pivot (30k sources on a line against 30k uniform points
-    took 25-31 s, 10.3M pivots). A that would carry any point, massless ones too, more than
-    four extents from the centre is pulled back towards the identity (A^(1/2), A^(1/4), ...).
+    took 25-31 s, 10.3M pivots). A stretch that would carry any point, massless ones too,
+    more than 16 extents out is clipped to that; where the stretches left differ by less than
+    BALANCE_MIN_ANISOTROPY, y alone is translated and uniformly scaled (a rotated lattice
+    would lose its ties and rows).
     """
     a, b, x, y = prob.a, prob.b, prob.x, prob.y
     if prob.metric != "euclidean" or prob.p != 2 or not a.sum() > 0 or not b.sum() > 0:
