@@ -8,7 +8,9 @@ Before the native solve, :func:`solve` reduces what would make it slow or inexac
 changing the optimum: coincident points merge (their costs are identical, so the merged
 plan splits back exactly); a side with one point has its plan in closed form; coordinates
 far from the origin or of extreme size are translated and scaled by a power of two (the
-duals are mapped back, so they certify the caller's own costs at the caller's scale).
+duals are mapped back, so they certify the caller's own costs at the caller's scale); for
+|x - y|^2, sets whose spreads differ by direction (a line against a square) are mapped
+x -> A x, y -> A^-T y, which keeps every <x, y> and so the optimum.
 """
 from dataclasses import dataclass
 
