@@ -10,7 +10,7 @@ bought. bench/dotmark.py's absolute seconds move with the machine (an identical 
 took 2.4 s and 5.1 s within the same hour, with no steal to see), its ratios do not. The
 memory latency past the L2 (bench/latency_probe.c) is recorded before and after: it tells a
 quick hour from a slow one. With --unlike, sets whose spreads differ by direction (a line,
-a plane, a band, a circle of sources against uniform targets) are raced too.
+a plane, a band, a circle and a sine curve of sources against uniform targets) are raced too.
 
 Both libraries are compiled here by the same compiler as the shipped Linux wheel (zig,
 native/build_wheel.py), and each is driven by its own revision's core/ (REV's imported as a
@@ -75,15 +75,16 @@ def revision_transport(folder, library):
 
 def unlike_spreads(n):
     """Sets whose spreads differ by direction, n equal masses a side against uniform points:
-    sources on a tilted line, on a tilted plane in a cube, in a band 0.01 wide, and on a
-    circle (curved: no linear map of the points helps it)."""
+    sources on a tilted line, on a tilted plane in a cube, in a band 0.01 wide, on a circle
+    and on a sine curve (curves: no linear map of the points helps them)."""
     rng = np.random.default_rng(3)
     t, u, angle = rng.random(n), rng.random((n, 2)), 2 * np.pi * rng.random(n)
     sets = {"a tilted line": (np.stack([0.2 + 0.7 * t, 0.1 + 0.3 * t], 1), rng.random((n, 2))),
             "a tilted plane in a cube": (np.stack([u[:, 0], u[:, 1], 0.3 * u[:, 0] + 0.6 * u[:, 1]], 1),
                                          rng.random((n, 3))),
             "a band 0.01 wide": (np.stack([0.01 * u[:, 0], u[:, 1]], 1), rng.random((n, 2))),
-            "a circle": (np.stack([0.5 + 0.5 * np.cos(angle), 0.5 + 0.5 * np.sin(angle)], 1), rng.random((n, 2)))}
+            "a circle": (np.stack([0.5 + 0.5 * np.cos(angle), 0.5 + 0.5 * np.sin(angle)], 1), rng.random((n, 2))),
+            "a sine curve": (np.stack([t, 0.5 + 0.3 * np.sin(6 * t)], 1), rng.random((n, 2)))}
     for name, (x, y) in sets.items():
         yield {"class": f"sources on {name}, uniform targets", "size": n}, (np.full(n, 1 / n), np.full(n, 1 / n), x, y)
 
@@ -111,7 +112,7 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--random", type=int, default=0, help="also random masses on this many uniform points a side")
     ap.add_argument("--unlike", type=int, default=0,
-                    help="also sets of unlike spreads (a line, a plane, a band, a circle) of this many points a side")
+                    help="also sets of unlike spreads (a line, a plane, a band, two curves) of this many points a side")
     ap.add_argument("--name", default="native_ab", help="results file bench/results/<name>-<env>.json")
     args = ap.parse_args()
 

@@ -51,8 +51,9 @@ def degenerate_cases(rng):
     u = rng.random((k, 2))
     yield "30k sources on a tilted plane -> 30k random points in a cube", np.full(k, 1 / k), np.full(k, 1 / k), \
         np.stack([u[:, 0], u[:, 1], 0.3 * u[:, 0] + 0.6 * u[:, 1]], 1), rng.random((k, 3)), None
+    # A curve: 14-16 s before the multiscale start kept the wider side's points.
     angle = 2 * np.pi * rng.random(k)
-    yield "30k sources on a circle -> 30k random targets (still slow)", np.full(k, 1 / k), np.full(k, 1 / k), \
+    yield "30k sources on a circle -> 30k random targets", np.full(k, 1 / k), np.full(k, 1 / k), \
         np.stack([0.5 + 0.5 * np.cos(angle), 0.5 + 0.5 * np.sin(angle)], 1), rng.random((k, 2)), None
 
 

@@ -207,6 +207,9 @@ CLUSTER_SIZE_EQUAL_MASSES = 4
 # |x - y|^2 problems whose two sets' spreads differ by direction more than this (the
 # balancing map's largest over least stretch) are given one covariance (``_aligned``).
 BALANCE_MIN_ANISOTROPY = 2.5
+# A side of the multiscale start whose k-d cells are this much wider than the other side's
+# keeps its points at that level (``_multiscale_start``).
+KEEP_WIDER_SIDE = 3.0
 
 
 def kd_clusters(pts, size=CLUSTER_SIZE):
@@ -271,7 +274,8 @@ def _multiscale_start(prob, budget, opts):
     """The start of a large solve from the optimum of a clustered copy of the problem.
 
     A side with at least ``MULTISCALE_MIN`` points with mass is grouped into k-d cells of
-    about two points (a smaller side keeps its points); the cells' transport problem is solved
+    about two points (a smaller side keeps its points, and so does a side whose cells would be
+    ``KEEP_WIDER_SIDE`` x wider than the other side's); the cells' transport problem is solved
     exactly (itself multiscale when large). Its plan, refined to the points (``_refine``),
     is the warm-start basis of the fine solve; minus its target duals, extrapolated to first
     order for |x-y|^2 (grad v(y) = 2 (y - T^-1(y))), choose each source's first candidate
@@ -284,9 +288,9 @@ def _multiscale_start(prob, budget, opts):
     a_on, b_on, x_on, y_on = a[ia], b[ib], x[ia], y[ib]
     cell_points = CLUSTER_SIZE_EQUAL_MASSES if (a_on == a_on[0]).all() and (b_on == b_on[0]).all() else CLUSTER_SIZE
 
-    def cells(pts, w):
+    def cells(pts, w, keep=False):
         emb = np.mod(pts, periods) if metric == "torus" else pts
-        labels = kd_clusters(emb, cell_points) if len(pts) >= MULTISCALE_MIN else np.arange(len(pts))
+        labels = kd_clusters(emb, cell_points) if len(pts) >= MULTISCALE_MIN and not keep else np.arange(len(pts))
         count = labels.max() + 1
         mass = np.bincount(labels, weights=w, minlength=count)
         size = np.bincount(labels, minlength=count)
@@ -299,6 +303,17 @@ def _multiscale_start(prob, budget, opts):
 
     lx, ma, cx, ex = cells(x_on, a_on)
     ly, mb, cy, ey = cells(y_on, b_on)
+    if len(x_on) >= MULTISCALE_MIN and len(y_on) >= MULTISCALE_MIN:
+        # A side whose cells are already much wider than the other's keeps its points
+        # (sources on a curve against targets that fill the square: halving both widens
+        # the targets' cells by sqrt 2 a level and the sources' by 2, and each wide target
+        # cell spans the cells of ~sqrt(n) sources' optimal targets).
+        width_x = np.sqrt(((ex - cx[lx]) ** 2).sum(1).mean())
+        width_y = np.sqrt(((ey - cy[ly]) ** 2).sum(1).mean())
+        if width_y > KEEP_WIDER_SIDE * width_x:
+            ly, mb, cy, ey = cells(y_on, b_on, keep=True)
+        elif width_x > KEEP_WIDER_SIDE * width_y:
+            lx, ma, cx, ex = cells(x_on, a_on, keep=True)
     coarse = _solve(prob.with_(a=ma, b=mb, x=np.ascontiguousarray(cx), y=np.ascontiguousarray(cy)), budget, opts)
     guide_on = -coarse.v[ly]
     if metric == "euclidean" and prob.p == 2:

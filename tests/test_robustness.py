@@ -176,6 +176,58 @@ def test_sets_of_unlike_spreads_keep_the_optimum(case, rng):
     assert cert.dual_violation <= 1e-12, cert
 
 
+@pytest.mark.parametrize("curve", ["circle", "sine", "great circle"])
+def test_sources_on_a_curve_keep_the_optimum(curve, rng):
+    """Sources on a curve against targets that fill the square (or the sphere): the
+    targets' k-d cells are far wider than the sources', so the multiscale start keeps the
+    targets' points while it coarsens the sources (30k on a circle took 14-16 s, 3.4M
+    pivots, before); the optimum against POT's and the certificate must not move."""
+    n = 1500
+    t = rng.random(n)
+    kw = {}
+    if curve == "circle":
+        x = np.stack([0.5 + 0.5 * np.cos(2 * np.pi * t), 0.5 + 0.5 * np.sin(2 * np.pi * t)], 1)
+        y = rng.random((n, 2))
+    elif curve == "sine":
+        x = np.stack([t, 0.5 + 0.3 * np.sin(6 * t)], 1)
+        y = rng.random((n, 2))
+    else:
+        kw["metric"] = "sphere"
+        x = np.stack([np.cos(2 * np.pi * t), np.sin(2 * np.pi * t), np.zeros(n)], 1)
+        y = rng.normal(size=(n, 3))
+        y /= np.linalg.norm(y, axis=1, keepdims=True)
+    a, b = rng.random(n) + 0.5, rng.random(n) + 0.5
+    a, b = a / a.sum(), b / b.sum()
+    res = tr.solve(a, b, x, y, **kw)
+    assert res.cost == pytest.approx(pot_cost(a, b, x, y, **kw), rel=1e-9)
+    certified(res, a, b, x, y, **kw)
+
+
+def test_the_multiscale_start_keeps_the_points_of_the_wider_side(monkeypatch, rng):
+    """The side whose k-d cells are more than KEEP_WIDER_SIDE x wider keeps its points in the
+    coarse problem; two sets that fill the square alike are both coarsened."""
+    sizes = []
+    solve = tr._solve
+
+    def recording(prob, budget, opts, warm=None):
+        sizes.append((prob.n, prob.m))
+        return solve(prob, budget, opts, warm)
+
+    monkeypatch.setattr(tr, "_solve", recording)
+    n = 4000
+    t = rng.random(n)
+    circle = np.stack([0.5 + 0.5 * np.cos(2 * np.pi * t), 0.5 + 0.5 * np.sin(2 * np.pi * t)], 1)
+    a = np.full(n, 1 / n)
+    tr.solve(a, a, circle, rng.random((n, 2)))
+    assert sizes[1][1] == n and sizes[1][0] < n / 2  # the targets kept, the sources' cells
+    sizes.clear()
+    tr.solve(a, a, rng.random((n, 2)), circle)  # the curve as targets: the sources kept
+    assert sizes[1][0] == n and sizes[1][1] < n / 2
+    sizes.clear()
+    tr.solve(a, a, rng.random((n, 2)), rng.random((n, 2)))
+    assert sizes[1][0] < n / 2 and sizes[1][1] < n / 2
+
+
 @pytest.mark.parametrize("metric", ["sphere", "sqeuclidean", "torus"])
 def test_points_without_mass_get_duals_that_certify(metric, rng):
     """Two thirds of the points carry no mass (as RBF weights do): their duals come from a
