@@ -306,8 +306,8 @@ def _multiscale_start(prob, budget, opts):
     if len(x_on) >= MULTISCALE_MIN and len(y_on) >= MULTISCALE_MIN:
         # A side whose cells are already much wider than the other's keeps its points
         # (sources on a curve against targets that fill the square: halving both widens
-        # the targets' cells by sqrt 2 a level and the sources' by 2, and each wide target
-        # cell spans the cells of ~sqrt(n) sources' optimal targets).
+        # the sources' cells by 2 a level and the targets' by sqrt 2, and each target cell
+        # came to mix the optimal targets of ~sqrt(n) sources).
         width_x = np.sqrt(((ex - cx[lx]) ** 2).sum(1).mean())
         width_y = np.sqrt(((ey - cy[ly]) ** 2).sum(1).mean())
         if width_y > KEEP_WIDER_SIDE * width_x:
