@@ -290,7 +290,8 @@ def _multiscale_start(prob, budget, opts):
 
     def cells(pts, w, keep=False):
         emb = np.mod(pts, periods) if metric == "torus" else pts
-        labels = kd_clusters(emb, cell_points) if len(pts) >= MULTISCALE_MIN and not keep else np.arange(len(pts))
+        coarsen = len(pts) >= MULTISCALE_MIN and not keep
+        labels = kd_clusters(emb, cell_points) if coarsen else np.arange(len(pts))
         count = labels.max() + 1
         mass = np.bincount(labels, weights=w, minlength=count)
         size = np.bincount(labels, minlength=count)
@@ -500,19 +501,15 @@ def _weighted_moments(w, pts):
     """Mean and covariance of points under weights w (sum > 0), then again without the
     points more than 4 standard deviations a dimension from the mean (one far point would
     hide that the rest lie on a line). Returns (mean, pts - mean, covariance). Sums by
-    ufuncs, not BLAS products: OpenBLAS's threads spin for a while after a product and take
-    a core from the solver's second thread."""
+    einsum's own loops, not BLAS products: OpenBLAS's threads spin for a while after a
+    product and take a core from the solver's second thread."""
     dim = pts.shape[1]
 
     def moments(weight):
         total = float(weight.sum())
-        mean = (weight[:, None] * pts).sum(0) / total
+        mean = np.einsum("i,ij->j", weight, pts) / total
         centred = pts - mean
-        cov = np.empty((dim, dim))
-        for j in range(dim):
-            for k in range(j, dim):
-                cov[j, k] = cov[k, j] = float((weight * centred[:, j] * centred[:, k]).sum()) / total
-        return mean, centred, cov
+        return mean, centred, np.einsum("i,ij,ik->jk", weight, centred, centred) / total
 
     mean, centred, cov = moments(w)
     if dim > 1:
@@ -581,25 +578,26 @@ def _aligned(prob):
         cx, px, sx = _weighted_moments(a, x)
         cy, py, sy = _weighted_moments(b, y)
         vec, stretch = _balancing_map(sx, sy)
-        rx, ry = _times(px, vec.T), _times(py, vec.T)  # in the frame of A's axes
-        # No point, massless ones too, is carried more than 16 extents out (its costs would
-        # be 256 x the largest now, and their rounding the certificate's noise).
-        reach = 16.0 * max(float(np.abs(px).max()), float(np.abs(py).max()))
-        stretch = np.clip(stretch, np.abs(ry).max(0) / reach, reach / np.maximum(np.abs(rx).max(0), 1e-300))
         if stretch.max() > BALANCE_MIN_ANISOTROPY * stretch.min():
-            # A = diag(d) V^T: its rotation and stretches are each exact to rounding, so
-            # <A p, A^-T q> = <p, q> holds to rounding whatever A's condition.
-            xb, yb = np.ascontiguousarray(rx * stretch), np.ascontiguousarray(ry / stretch)
-            delta = cx - cy
+            rx, ry = _times(px, vec.T), _times(py, vec.T)  # in the frame of A's axes
+            # No point, massless ones too, is carried more than 16 extents out (its costs
+            # would be 256 x the largest now, and their rounding the certificate's noise).
+            reach = 16.0 * max(float(np.abs(px).max()), float(np.abs(py).max()))
+            stretch = np.clip(stretch, np.abs(ry).max(0) / reach, reach / np.maximum(np.abs(rx).max(0), 1e-300))
+            if stretch.max() > BALANCE_MIN_ANISOTROPY * stretch.min():
+                # A = diag(d) V^T: its rotation and stretches are each exact to rounding, so
+                # <A p, A^-T q> = <p, q> holds to rounding whatever A's condition.
+                xb, yb = np.ascontiguousarray(rx * stretch), np.ascontiguousarray(ry / stretch)
+                delta = cx - cy
 
-            def back(u, v):
-                # |x - y|^2 = |A p - A^-T q|^2 + |p|^2 - |A p|^2 + 2 <p, d> + |d|^2
-                #           + |q|^2 - |A^-T q|^2 - 2 <q, d>, p = x - cx, q = y - cy, d = cx - cy.
-                alpha = (px ** 2).sum(1) - (xb ** 2).sum(1) + 2.0 * (px * delta).sum(1) + float((delta ** 2).sum())
-                beta = (py ** 2).sum(1) - (yb ** 2).sum(1) - 2.0 * (py * delta).sum(1)
-                return u + alpha, v + beta
+                def back(u, v):
+                    # |x - y|^2 = |A p - A^-T q|^2 + |p|^2 - |A p|^2 + 2 <p, d> + |d|^2
+                    #           + |q|^2 - |A^-T q|^2 - 2 <q, d>, p = x - cx, q = y - cy, d = cx - cy.
+                    alpha = (px ** 2).sum(1) - (xb ** 2).sum(1) + 2.0 * (px * delta).sum(1) + float((delta ** 2).sum())
+                    beta = (py ** 2).sum(1) - (yb ** 2).sum(1) - 2.0 * (py * delta).sum(1)
+                    return u + alpha, v + beta
 
-            return xb, yb, back
+                return xb, yb, back
     s = np.sqrt(vx / vy) if vx > 0 and vy > 0 else 1.0
     ys = np.ascontiguousarray(s * (y - my) + mx)
 
