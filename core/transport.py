@@ -207,6 +207,8 @@ CLUSTER_SIZE_EQUAL_MASSES = 4
 # |x - y|^2 problems whose two sets' spreads differ by direction more than this (the
 # balancing map's largest over least stretch) are given one covariance (``_aligned``).
 BALANCE_MIN_ANISOTROPY = 2.5
+# Points a side whose moments choose that map (a sample of them past this many).
+MOMENT_SAMPLE = 8192
 # A side of the multiscale start whose k-d cells are this much wider than the other side's
 # keeps its points at that level (``_multiscale_start``).
 KEEP_WIDER_SIDE = 3.0
@@ -498,11 +500,16 @@ def _normalised(prob):
 
 
 def _weighted_moments(w, pts):
-    """Mean and covariance of points under weights w (sum > 0), then again without the
+    """Mean and covariance of points under weights w (some > 0), then again without the
     points more than 4 standard deviations a dimension from the mean (one far point would
-    hide that the rest lie on a line). Returns (mean, pts - mean, covariance). Sums by
-    einsum's own loops, not BLAS products: OpenBLAS's threads spin for a while after a
-    product and take a core from the solver's second thread."""
+    hide that the rest lie on a line). Past MOMENT_SAMPLE points with mass, of that many
+    drawn among them (with a fixed seed): the balancing map they choose need not be exact.
+    Sums by einsum's own loops, not BLAS products: OpenBLAS's threads spin for a while
+    after a product and take a core from the solver's second thread."""
+    on = np.flatnonzero(w > 0)
+    if on.shape[0] > MOMENT_SAMPLE:
+        on = on[np.random.default_rng(0).integers(0, on.shape[0], MOMENT_SAMPLE)]
+    w, pts = w[on], pts[on]
     dim = pts.shape[1]
 
     def moments(weight):
@@ -518,7 +525,7 @@ def _weighted_moments(w, pts):
         far = (_times(centred, axes.T) ** 2 / var).sum(1) > 16.0 * dim
         if far.any() and (w * ~far).sum() > 0:
             mean, centred, cov = moments(np.where(far, 0.0, w))
-    return mean, centred, cov
+    return mean, cov
 
 
 def _symmetric_power(s, power, floor=0.0):
@@ -575,10 +582,11 @@ def _aligned(prob):
     vx = float((a * ((x - mx) ** 2).sum(1)).sum()) / sa
     vy = float((b * ((y - my) ** 2).sum(1)).sum()) / sb
     if x.shape[1] > 1 and vx > 0 and vy > 0:
-        cx, px, sx = _weighted_moments(a, x)
-        cy, py, sy = _weighted_moments(b, y)
+        cx, sx = _weighted_moments(a, x)
+        cy, sy = _weighted_moments(b, y)
         vec, stretch = _balancing_map(sx, sy)
         if stretch.max() > BALANCE_MIN_ANISOTROPY * stretch.min():
+            px, py = x - cx, y - cy
             rx, ry = _times(px, vec.T), _times(py, vec.T)  # in the frame of A's axes
             # No point, massless ones too, is carried more than 16 extents out (its costs
             # would be 256 x the largest now, and their rounding the certificate's noise).
