@@ -522,7 +522,7 @@ def _weighted_moments(w, pts):
     if dim > 1:
         var, axes = np.linalg.eigh(cov)
         var = np.maximum(var, max(float(var.max()), 1e-300) * 1e-12)
-        far = (_times(centred, axes.T) ** 2 / var).sum(1) > 16.0 * dim
+        far = (np.einsum("ij,jk->ik", centred, axes) ** 2 / var).sum(1) > 16.0 * dim
         if far.any() and (w * ~far).sum() > 0:
             mean, centred, cov = moments(np.where(far, 0.0, w))
     return mean, cov
@@ -536,21 +536,13 @@ def _symmetric_power(s, power, floor=0.0):
     return (vec * w ** power) @ vec.T
 
 
-def _times(pts, matrix):
-    """pts @ matrix.T column by column (no BLAS product: see _weighted_moments)."""
-    out = np.zeros((pts.shape[0], matrix.shape[0]))
-    for k in range(matrix.shape[0]):
-        for j in range(matrix.shape[1]):
-            if matrix[k, j] != 0.0:
-                out[:, k] += matrix[k, j] * pts[:, j]
-    return out
-
-
 def _balancing_map(sx, sy):
     """(rotation V, stretches d) with A = diag(d) V^T giving x -> A x and y -> A^-T y one
     covariance (A^T A = M, the M with M sx M = sy). Variances below 1e-12 of a set's largest
     (a set on a line or a plane) are raised to that, so A stays finite; M need not be exact,
-    as any invertible A keeps the optimum."""
+    as any invertible A keeps the optimum. (d x d products: too small to wake OpenBLAS's
+    threads, which spin beside the solver after a large product; measured: no CPU time
+    spent in the 0.3 s after an alignment, 0.1 s after a 600 x 600 product.)"""
     root_x, root_x_inv = _symmetric_power(sx, 0.5, 1e-12), _symmetric_power(sx, -0.5, 1e-12)
     m = root_x_inv @ _symmetric_power(root_x @ _symmetric_power(sy, 1.0, 1e-12) @ root_x, 0.5, 1e-12) @ root_x_inv
     w, vec = np.linalg.eigh(0.5 * (m + m.T))
@@ -587,7 +579,7 @@ def _aligned(prob):
         vec, stretch = _balancing_map(sx, sy)
         if stretch.max() > BALANCE_MIN_ANISOTROPY * stretch.min():
             px, py = x - cx, y - cy
-            rx, ry = _times(px, vec.T), _times(py, vec.T)  # in the frame of A's axes
+            rx, ry = np.einsum("ij,jk->ik", px, vec), np.einsum("ij,jk->ik", py, vec)  # in A's axes
             # No point, massless ones too, is carried more than 16 extents out (its costs
             # would be 256 x the largest now, and their rounding the certificate's noise).
             reach = 16.0 * max(float(np.abs(px).max()), float(np.abs(py).max()))
